@@ -854,8 +854,11 @@ fn a_non_finite_output_is_refused_where_it_is_read() {
     assert_eq!(f.set_real(&[mf::VR_SPEED], &[1e300]), OK);
     f.init();
     assert_eq!(f.step(0.0, 1e10), OK);
-    let (st, _) = f.get_real(&[mf::VR_F, mf::VR_X]);
+    let (st, vals) = f.get_real(&[mf::VR_F, mf::VR_X]);
     assert_eq!(st, ERR);
+    // Outputs are written only on success: not even the finite contact.F (the harness fills
+    // the array with NaN first).
+    assert!(vals.iter().all(|v| v.is_nan()), "{vals:?}");
     assert_eq!(f.state(), State::Error);
     let msg = f.last_message();
     assert!(msg.contains("contact.x is inf"), "{msg}");

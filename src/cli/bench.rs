@@ -1,7 +1,8 @@
 //! `vbi bench`: cost per macro step of the Rust master through the FMUs' C ABI, of the monolithic
 //! RK4 at the same step, and of the fmpy master (examples/fmpy_cosim.py) on the same FMUs; prints
 //! the ratios and whether the targets of issue 4 are met. Steady state: one untimed warm-up run,
-//! then the wall-clock minimum over repeats; a benchmark, not a test.
+//! then the wall-clock minimum over repeats (co-simulation and RK4 alternating); a benchmark,
+//! not a test.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -57,21 +58,13 @@ pub fn run(a: BenchArgs) -> Result<()> {
         extrapolation: a.extrapolation as usize,
         ..Default::default()
     };
-    // The co-simulation loop (macro steps with exchange and the recorded columns of the system);
-    // the first run warms caches and the FMU code up and is not timed.
-    let mut cosim = f64::INFINITY;
-    let mut steps = 0;
-    for k in 0..=repeats {
-        let r = run_system(&spec, grid, &opts)?;
-        if k > 0 {
-            cosim = cosim.min(r.loop_seconds / r.steps as f64);
-        }
-        steps = r.steps;
-    }
-    // Monolithic RK4 of the same coupled system (same modes, same step, same time span), timed
-    // twice: recording only w_mid and u, and recording the same six columns as the co-simulation
-    // (w_mid, u, F, w_contact, x, a_mid, as `vbi simulate` derives them), into preallocated
-    // buffers. The targets are judged on the second (the same output for the same problem).
+    // The co-simulation loop (macro steps with exchange and the recorded columns of the system),
+    // and the monolithic RK4 of the same coupled system (same modes, same step, same time span),
+    // timed twice: recording only w_mid and u, and recording the same six columns as the
+    // co-simulation (w_mid, u, F, w_contact, x, a_mid, as `vbi simulate` derives them), into
+    // preallocated buffers. The targets are judged on the second (the same output for the same
+    // problem). The three alternate within each repeat, so a slow spell of a shared machine
+    // falls on all of them; the first repeat warms caches and code up and is not timed.
     let sys = CoupledSystem::from_scenario(&sc, kind == VehicleKind::Force)?;
     let nq = sys.bridge.n_modes();
     let nd = sys.n_dof();
@@ -81,9 +74,16 @@ pub fn run(a: BenchArgs) -> Result<()> {
         .collect();
     let mut buf = vec![0.0; 6 * (grid.n + 1)];
     let mut acc = vec![0.0; nd];
+    let mut cosim = f64::INFINITY;
+    let mut steps = 0;
     let mut mono_bare = f64::INFINITY;
     let mut mono = f64::INFINITY;
     for k in 0..=repeats {
+        let r = run_system(&spec, grid, &opts)?;
+        if k > 0 {
+            cosim = cosim.min(r.loop_seconds / r.steps as f64);
+        }
+        steps = r.steps;
         let mut i = 0;
         let t0 = Instant::now();
         rk4::integrate(&sys, &y0, &grid, 1, |_, y| {

@@ -137,6 +137,15 @@ pub trait BridgeBackend: Send {
             midspan: self.midspan_derivatives(path),
         }
     }
+    /// The values alone (what `fmi2GetReal` reads), bit-identical to the zeroth derivatives of
+    /// [`BridgeBackend::output_derivatives`]; a backend may compute them with less work.
+    fn output_values(&self, path: &ContactPath) -> Values {
+        let o = self.output_derivatives(path);
+        Values {
+            contact: [o.contact[0], o.contact[1]],
+            midspan: [o.midspan[0], o.midspan[1], o.midspan[2]],
+        }
+    }
     /// Advances the state over [0, h] under the contact load of `path`.
     fn advance(&mut self, h: f64, path: &ContactPath);
     /// The state (all degrees of freedom and their rates).
@@ -158,7 +167,16 @@ pub struct Outputs {
     pub midspan: [f64; 5],
 }
 
-impl Outputs {
+/// The values of the Bridge's outputs at one communication point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Values {
+    /// Deflection at the contact and its total time derivative (`contact.w`, `contact.v`).
+    pub contact: [f64; 2],
+    /// Midspan deflection, velocity and acceleration.
+    pub midspan: [f64; 3],
+}
+
+impl Values {
     fn all_finite(&self) -> bool {
         self.contact
             .iter()
@@ -269,6 +287,22 @@ fn add_contact(out: &mut [f64; 4], q: &[f64; 5], p: &[f64; 4]) {
     }
 }
 
+impl ModalBackend {
+    /// `shape_along` of every mode for the contact path of `path` (recomputed only when the path
+    /// differs from the last one).
+    fn shapes_along(&self, path: &ContactPath) -> std::cell::RefMut<'_, ShapeCache> {
+        let key = path.x.map(f64::to_bits);
+        let mut shapes = self.shapes.borrow_mut();
+        if shapes.key != Some(key) {
+            for (n, p) in (1..).zip(shapes.p.iter_mut()) {
+                *p = self.shape_along(n, &path.x);
+            }
+            shapes.key = Some(key);
+        }
+        shapes
+    }
+}
+
 impl BridgeBackend for ModalBackend {
     fn contact_derivatives(&self, path: &ContactPath) -> [f64; 4] {
         let mut out = [0.0; 4];
@@ -300,18 +334,10 @@ impl BridgeBackend for ModalBackend {
         let mut contact = [0.0; 4];
         let mut midspan = [0.0; 5];
         let on = self.bridge.on_span(path.x[0]);
-        let key = path.x.map(f64::to_bits);
-        let mut shapes = self.shapes.borrow_mut();
-        let ShapeCache { key: cached, p: ps } = &mut *shapes;
-        if *cached != Some(key) {
-            for (n, p) in (1..).zip(ps.iter_mut()) {
-                *p = self.shape_along(n, &path.x);
-            }
-            *cached = Some(key);
-        }
+        let shapes = self.shapes_along(path);
         for ((n, &phi), p) in (1..=self.bridge.n_modes())
             .zip(&self.phi_mid)
-            .zip(ps.iter())
+            .zip(shapes.p.iter())
         {
             let q = self.modal_derivatives_with(n, path, p);
             if on {
@@ -322,6 +348,37 @@ impl BridgeBackend for ModalBackend {
             }
         }
         Outputs { contact, midspan }
+    }
+
+    /// The same operations as [`ModalBackend::output_derivatives`] up to the values only (the
+    /// second derivative of q_n for the midspan acceleration), so bit-identical to its zeroth
+    /// derivatives at a fraction of the work.
+    fn output_values(&self, path: &ContactPath) -> Values {
+        let mut contact = [0.0; 2];
+        let mut midspan = [0.0; 3];
+        let on = self.bridge.on_span(path.x[0]);
+        let shapes = self.shapes_along(path);
+        let r = self.bridge.damping_rate();
+        let lf = self.bridge.load_factor();
+        let f0 = path.f[0];
+        for (((&q0, &q1), (&w, &phi)), p) in self
+            .q
+            .iter()
+            .zip(&self.qd)
+            .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
+            .zip(shapes.p.iter())
+        {
+            let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
+            if on {
+                contact[0] += q0 * p[0];
+                contact[1] += q1 * p[0];
+                contact[1] += q0 * p[1];
+            }
+            midspan[0] += q0 * phi;
+            midspan[1] += q1 * phi;
+            midspan[2] += q2 * phi;
+        }
+        Values { contact, midspan }
     }
 
     fn state_is_finite(&self) -> bool {
@@ -359,6 +416,11 @@ impl BridgeBackend for ModalBackend {
     }
 }
 
+#[cold]
+fn integer_vr(vr: u32) -> Error {
+    Error::Fmi(format!("value reference {vr} is an Integer variable"))
+}
+
 /// The Bridge FMU model.
 pub struct BridgeFmu {
     params: BridgeParams,
@@ -370,8 +432,11 @@ pub struct BridgeFmu {
     vx: InputPoly,
     t: f64,
     panic_armed: bool,
-    /// The outputs at the current communication point, computed at the first read after any
-    /// change (set, step, restore) and reused by every further read and derivative query.
+    /// The output values at the current communication point, computed at the first read after
+    /// any change (set, step, restore) and reused by every further read.
+    values: OnceCell<Values>,
+    /// The outputs with their derivatives, computed at the first derivative query after any
+    /// change.
     cache: OnceCell<Outputs>,
 }
 
@@ -394,6 +459,7 @@ impl BridgeFmu {
             vx: InputPoly::new(0.0),
             t: 0.0,
             panic_armed: false,
+            values: OnceCell::new(),
             cache: OnceCell::new(),
         }
     }
@@ -420,10 +486,37 @@ impl BridgeFmu {
         }
     }
 
-    /// The outputs at the current communication point (cached until the next change).
+    /// The outputs with derivatives at the current communication point (cached until the next
+    /// change).
     fn outputs(&self) -> &Outputs {
         self.cache
             .get_or_init(|| self.backend.output_derivatives(&self.path()))
+    }
+
+    /// The output values at the current communication point (cached until the next change).
+    #[inline]
+    fn values(&self) -> &Values {
+        match self.values.get() {
+            Some(v) => v,
+            None => self.init_values(),
+        }
+    }
+
+    #[inline(never)]
+    fn init_values(&self) -> &Values {
+        self.values
+            .get_or_init(|| self.backend.output_values(&self.path()))
+    }
+
+    /// Forgets the cached outputs (an input, a parameter or the state changed).
+    #[inline]
+    fn invalidate(&mut self) {
+        if self.values.get().is_some() {
+            self.values = OnceCell::new();
+        }
+        if self.cache.get().is_some() {
+            self.cache = OnceCell::new();
+        }
     }
 
     fn with_params(&mut self, params: BridgeParams) -> Result<()> {
@@ -472,6 +565,7 @@ impl Model for BridgeFmu {
         self.t = t;
     }
 
+    #[inline]
     fn get_real(&self, vr: u32) -> Result<f64> {
         Ok(match vr {
             VR_L => self.params.length,
@@ -482,20 +576,32 @@ impl Model for BridgeFmu {
             VR_F => self.force.value,
             VR_X => self.x.value,
             VR_VX => self.vx.value,
-            VR_W => self.outputs().contact[0],
-            VR_V => self.outputs().contact[1],
-            VR_MID_W => self.outputs().midspan[0],
-            VR_MID_V => self.outputs().midspan[1],
-            VR_MID_A => self.outputs().midspan[2],
-            VR_N_MODES | VR_N_ELEMENTS => {
-                return Err(Error::Fmi(format!(
-                    "value reference {vr} is an Integer variable"
-                )))
-            }
+            VR_W => self.values().contact[0],
+            VR_V => self.values().contact[1],
+            VR_MID_W => self.values().midspan[0],
+            VR_MID_V => self.values().midspan[1],
+            VR_MID_A => self.values().midspan[2],
+            VR_N_MODES | VR_N_ELEMENTS => return Err(integer_vr(vr)),
             _ => return Err(unknown_vr(vr)),
         })
     }
 
+    /// The outputs straight from the cached values (one look-up for all of them).
+    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = match vr {
+                VR_W => self.values().contact[0],
+                VR_V => self.values().contact[1],
+                VR_MID_W => self.values().midspan[0],
+                VR_MID_V => self.values().midspan[1],
+                VR_MID_A => self.values().midspan[2],
+                _ => self.get_real(vr)?,
+            };
+        }
+        Ok(())
+    }
+
+    #[inline]
     fn check_real(&self, vr: u32, v: f64) -> Result<()> {
         match vr {
             VR_F | VR_X | VR_VX => Ok(()),
@@ -503,8 +609,9 @@ impl Model for BridgeFmu {
         }
     }
 
+    #[inline]
     fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
-        self.cache.take();
+        self.invalidate();
         match vr {
             VR_F => self.force.set(v),
             VR_X => self.x.set(v),
@@ -549,7 +656,7 @@ impl Model for BridgeFmu {
 
     fn set_integer(&mut self, vr: u32, v: i32) -> Result<()> {
         self.check_integer(vr, v)?;
-        self.cache.take();
+        self.invalidate();
         if vr == VR_N_ELEMENTS {
             self.backend = Self::make_backend(&self.params, v as usize)?;
             self.n_elements = v as usize;
@@ -562,8 +669,9 @@ impl Model for BridgeFmu {
         self.with_params(p)
     }
 
+    #[inline]
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
-        self.cache.take();
+        self.invalidate();
         match vr {
             VR_F => self.force.set_derivative(order, v),
             VR_X => self.x.set_derivative(order, v),
@@ -597,7 +705,7 @@ impl Model for BridgeFmu {
             self.panic_armed = false;
             panic!("test hook: panic injected in the Bridge's do_step");
         }
-        self.cache.take();
+        self.invalidate();
         let path = self.path();
         self.backend.advance(h, &path);
         let follows_vx = self.x.d1.is_none() && self.x.d2.is_none();
@@ -617,7 +725,7 @@ impl Model for BridgeFmu {
 
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         // All five outputs come from one cached evaluation (which the next reads reuse).
-        if self.outputs().all_finite() {
+        if self.values().all_finite() {
             None
         } else {
             crate::fmi2::model::first_nonfinite_output(self)
@@ -685,6 +793,7 @@ impl Model for BridgeFmu {
             vx,
             t: head[0],
             panic_armed: false,
+            values: OnceCell::new(),
             cache: OnceCell::new(),
         };
         Ok(())
@@ -710,6 +819,41 @@ mod tests {
         b.set_real(VR_F, 166_770.0).unwrap();
         b.set_real(VR_VX, 160.0 / 3.6).unwrap();
         b
+    }
+
+    #[test]
+    fn output_values_are_bit_identical_to_the_zeroth_derivatives() {
+        // The values path (fmi2GetReal) and the derivatives path (fmi2GetRealOutputDerivatives)
+        // must agree exactly, with the contact on and off the span and with input derivatives.
+        for n in [1, 3, 9] {
+            let mut b = loaded(n);
+            b.set_real(VR_C, 1744.0).unwrap();
+            for step in 0..40 {
+                b.set_real(VR_F, 166_770.0 + 1000.0 * step as f64).unwrap();
+                if step % 3 == 1 {
+                    b.set_input_derivative(VR_F, 1, -250.0).unwrap();
+                    b.set_input_derivative(VR_X, 1, 44.0).unwrap();
+                    b.set_input_derivative(VR_X, 2, 0.3).unwrap();
+                }
+                let d = b.backend.output_derivatives(&b.path());
+                let v = b.backend.output_values(&b.path());
+                assert_eq!(v.contact.map(f64::to_bits), [d.contact[0], d.contact[1]].map(f64::to_bits));
+                assert_eq!(
+                    v.midspan.map(f64::to_bits),
+                    [d.midspan[0], d.midspan[1], d.midspan[2]].map(f64::to_bits)
+                );
+                for (k, vr) in [VR_W, VR_V, VR_MID_W, VR_MID_V, VR_MID_A].into_iter().enumerate() {
+                    let mut one = [0.0];
+                    b.get_reals(&[vr], &mut one).unwrap();
+                    let want = [v.contact[0], v.contact[1], v.midspan[0], v.midspan[1], v.midspan[2]][k];
+                    assert_eq!(one[0].to_bits(), want.to_bits());
+                }
+                b.do_step(0.02).unwrap();
+            }
+            // 40 steps of 20 ms at 44 m/s: the contact has left the 30 m span.
+            assert_eq!(b.get_real(VR_W).unwrap(), 0.0);
+            assert!(b.get_real(VR_MID_W).unwrap() != 0.0);
+        }
     }
 
     #[test]

@@ -86,30 +86,35 @@ unsafe fn call(
 }
 
 /// A slice from a C array; NULL is allowed only for an empty array.
+#[inline]
 unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T]> {
     if n == 0 {
         return Ok(&[]);
     }
-    if p.is_null() {
-        return Err(Error::Fmi(format!("{what} is NULL (with {n} elements)")));
-    }
-    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(Error::Fmi(format!("{what}: {n} elements is too many")));
+    if p.is_null() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return Err(bad_array(p.is_null(), n, what));
     }
     Ok(std::slice::from_raw_parts(p, n))
 }
 
+#[inline]
 unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T]> {
     if n == 0 {
         return Ok(&mut []);
     }
-    if p.is_null() {
-        return Err(Error::Fmi(format!("{what} is NULL (with {n} elements)")));
-    }
-    if n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
-        return Err(Error::Fmi(format!("{what}: {n} elements is too many")));
+    if p.is_null() || n > isize::MAX as usize / std::mem::size_of::<T>().max(1) {
+        return Err(bad_array(p.is_null(), n, what));
     }
     Ok(std::slice::from_raw_parts_mut(p, n))
+}
+
+#[cold]
+fn bad_array(null: bool, n: usize, what: &str) -> Error {
+    if null {
+        Error::Fmi(format!("{what} is NULL (with {n} elements)"))
+    } else {
+        Error::Fmi(format!("{what}: {n} elements is too many"))
+    }
 }
 
 unsafe fn out_ptr<'a, T>(p: *mut T, what: &str) -> Result<&'a mut T> {

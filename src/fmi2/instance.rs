@@ -124,6 +124,9 @@ const ALL_CATEGORIES: u32 = (1 << LOG_CATEGORIES.len()) - 1;
 /// Tag of a live instance.
 pub const INSTANCE_TAG: u64 = 0x5642_4946_4d55_494e;
 
+/// `fmi2GetReal` reads up to this many values through a stack buffer (more through the heap).
+pub const GET_BUFFER: usize = 32;
+
 /// Relative tolerance on the communication point and the stop time.
 pub const TIME_RTOL: f64 = 1e-9;
 
@@ -203,28 +206,40 @@ impl Instance {
         self.log(fmi2Status::fmi2OK, "logEvents", msg);
     }
     /// Logs a call (`logCalls`).
+    #[inline]
     pub fn call(&self, f: Func) {
         const LOG_CALLS: u32 = cat_bit("logCalls");
         if self.log_mask & LOG_CALLS != 0 {
-            self.logger.log(
-                fmi2Status::fmi2OK,
-                "logCalls",
-                &format!("{} called", f.name()),
-            );
+            self.log_call(f);
         }
     }
 
+    #[cold]
+    fn log_call(&self, f: Func) {
+        self.logger.log(
+            fmi2Status::fmi2OK,
+            "logCalls",
+            &format!("{} called", f.name()),
+        );
+    }
+
     /// Checks the state machine for `f`.
+    #[inline]
     pub fn check_state(&self, f: Func) -> Result<()> {
         if f.allowed_in(self.state) {
             Ok(())
         } else {
-            Err(Error::Fmi(format!(
-                "{} is not allowed in state '{}'",
-                f.name(),
-                self.state.name()
-            )))
+            Err(self.not_allowed(f))
         }
+    }
+
+    #[cold]
+    fn not_allowed(&self, f: Func) -> Error {
+        Error::Fmi(format!(
+            "{} is not allowed in state '{}'",
+            f.name(),
+            self.state.name()
+        ))
     }
 
     pub fn time(&self) -> f64 {
@@ -319,23 +334,27 @@ impl Instance {
         Ok(())
     }
 
+    #[inline]
     fn var(&self, vr: u32, ty: VarType) -> Result<&'static crate::fmi2::variables::Variable> {
-        let v = self
-            .vars
-            .get(vr)
-            .ok_or_else(|| Error::Fmi(format!("unknown value reference {vr}")))?;
-        if v.ty != ty {
-            return Err(Error::Fmi(format!(
-                "variable {} (value reference {vr}) is {:?}, not {ty:?}",
-                v.name, v.ty
-            )));
+        match self.vars.get(vr) {
+            Some(v) if v.ty == ty => Ok(v),
+            other => Err(wrong_var(vr, other, ty)),
         }
-        Ok(v)
     }
 
     /// May the variable `vr` of type `ty` be set in the current state?
+    #[inline]
     fn check_settable(&self, vr: u32, ty: VarType) -> Result<&'static str> {
         let v = self.var(vr, ty)?;
+        // The common case (an input between steps) without the full table below.
+        if v.causality == Causality::Input && self.state == State::StepComplete {
+            return Ok(v.name);
+        }
+        self.check_settable_slow(v)
+    }
+
+    #[inline(never)]
+    fn check_settable_slow(&self, v: &'static crate::fmi2::variables::Variable) -> Result<&'static str> {
         let ok = match (v.causality, v.variability) {
             (Causality::Parameter, Variability::Fixed) => {
                 matches!(self.state, State::Instantiated | State::InitializationMode)
@@ -366,21 +385,53 @@ impl Instance {
     /// Values of Real variables, all or nothing. A value that is not finite (an output of a
     /// state that overflowed) is refused and puts the instance in the error state: the steps
     /// check only the few state values, every output is checked here, where it is read.
+    ///
+    /// `out` is written only on success: the values go through a buffer on the stack (or the
+    /// heap for more than [`GET_BUFFER`] values) and are copied out once all are checked.
+    #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         for &vr in vrs {
             self.var(vr, VarType::Real)?;
         }
-        for (o, &vr) in out.iter_mut().zip(vrs) {
-            *o = self.model.get_real(vr)?;
-        }
-        self.refuse_nonfinite(vrs, out, "")
+        self.read_checked(vrs, out, "", |m, vrs, buf| m.get_reals(vrs, buf))
+    }
+
+    /// Fills a buffer by `fill` (on the stack for up to [`GET_BUFFER`] values), refuses a
+    /// non-finite value (see [`Instance::get_real`]) and copies into `out` only on success.
+    #[inline]
+    fn read_checked(
+        &mut self,
+        vrs: &[u32],
+        out: &mut [f64],
+        what: &str,
+        fill: impl FnOnce(&dyn Model, &[u32], &mut [f64]) -> Result<()>,
+    ) -> Result<()> {
+        let n = vrs.len().min(out.len());
+        let mut stack = [0.0; GET_BUFFER];
+        let mut heap = Vec::new();
+        let buf = if n <= GET_BUFFER {
+            &mut stack[..n]
+        } else {
+            heap.resize(n, 0.0);
+            &mut heap[..]
+        };
+        fill(&*self.model, &vrs[..n], buf)?;
+        self.refuse_nonfinite(vrs, buf, what)?;
+        out[..n].copy_from_slice(buf);
+        Ok(())
     }
 
     /// Error (and the error state) for the first non-finite value in `vals`.
+    #[inline]
     fn refuse_nonfinite(&mut self, vrs: &[u32], vals: &[f64], what: &str) -> Result<()> {
         if vals.iter().all(|x| x.is_finite()) {
             return Ok(());
         }
+        Err(self.nonfinite_error(vrs, vals, what))
+    }
+
+    #[cold]
+    fn nonfinite_error(&mut self, vrs: &[u32], vals: &[f64], what: &str) -> Error {
         let (vr, x) = vrs
             .iter()
             .zip(vals)
@@ -389,7 +440,7 @@ impl Instance {
             .unwrap_or((0, f64::NAN));
         let name = self.vars.get(vr).map_or("?", |v| v.name);
         self.state = State::Error;
-        Err(Error::Solver(format!("{what}{name} is {x}")))
+        Error::Solver(format!("{what}{name} is {x}"))
     }
 
     pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<()> {
@@ -410,14 +461,12 @@ impl Instance {
             if !v.is_finite() {
                 return Err(Error::param(name, format!("must be finite, got {v}")));
             }
-            self.model
-                .check_real(vr, v)
-                .map_err(|e| Error::Fmi(format!("{name}: {e}")))?;
         }
-        for (&vr, &v) in vrs.iter().zip(vals) {
-            self.model.set_real(vr, v)?;
+        if let Err((i, e)) = self.model.check_reals(vrs, vals) {
+            let name = self.vars.get(vrs[i]).map_or("?", |v| v.name);
+            return Err(Error::Fmi(format!("{name}: {e}")));
         }
-        Ok(())
+        self.model.set_reals(vrs, vals)
     }
 
     pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Result<()> {
@@ -441,29 +490,11 @@ impl Instance {
     ) -> Result<()> {
         for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
             let var = self.var(vr, VarType::Real)?;
-            if var.causality != Causality::Input {
-                return Err(Error::Fmi(format!(
-                    "{} is not an input; derivatives can only be set for inputs",
-                    var.name
-                )));
-            }
-            if !(o == 1 || o == 2) {
-                return Err(Error::Fmi(format!(
-                    "{}: derivative order {o} not supported (1 or 2)",
-                    var.name
-                )));
-            }
-            if !v.is_finite() {
-                return Err(Error::Fmi(format!(
-                    "{}: derivative of order {o} must be finite, got {v}",
-                    var.name
-                )));
+            if var.causality != Causality::Input || !(o == 1 || o == 2) || !v.is_finite() {
+                return Err(bad_input_derivative(var, o, v));
             }
         }
-        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
-            self.model.set_input_derivative(vr, o, v)?;
-        }
-        Ok(())
+        self.model.set_input_derivatives(vrs, orders, vals)
     }
 
     pub fn get_output_derivatives(
@@ -482,10 +513,12 @@ impl Instance {
             }
             crate::fmi2::model::check_order(o)?;
         }
-        for ((o, &vr), &ord) in out.iter_mut().zip(vrs).zip(orders) {
-            *o = self.model.output_derivative(vr, ord)?;
-        }
-        self.refuse_nonfinite(vrs, out, "derivative of ")
+        self.read_checked(vrs, out, "derivative of ", |m, vrs, buf| {
+            for ((o, &vr), &ord) in buf.iter_mut().zip(vrs).zip(orders) {
+                *o = m.output_derivative(vr, ord)?;
+            }
+            Ok(())
+        })
     }
 
     fn check_outputs_finite(&self) -> Result<()> {
@@ -574,6 +607,39 @@ impl Instance {
         let mut probe = self.kind.new_model();
         probe.restore(&s.model)?;
         Ok(s)
+    }
+}
+
+/// The error for a refused input derivative (not an input, order not 1 or 2, not finite).
+#[cold]
+fn bad_input_derivative(var: &crate::fmi2::variables::Variable, o: i32, v: f64) -> Error {
+    if var.causality != Causality::Input {
+        Error::Fmi(format!(
+            "{} is not an input; derivatives can only be set for inputs",
+            var.name
+        ))
+    } else if !(o == 1 || o == 2) {
+        Error::Fmi(format!(
+            "{}: derivative order {o} not supported (1 or 2)",
+            var.name
+        ))
+    } else {
+        Error::Fmi(format!(
+            "{}: derivative of order {o} must be finite, got {v}",
+            var.name
+        ))
+    }
+}
+
+/// The error for a value reference that is unknown or not of type `ty`.
+#[cold]
+fn wrong_var(vr: u32, v: Option<&'static crate::fmi2::variables::Variable>, ty: VarType) -> Error {
+    match v {
+        None => Error::Fmi(format!("unknown value reference {vr}")),
+        Some(v) => Error::Fmi(format!(
+            "variable {} (value reference {vr}) is {:?}, not {ty:?}",
+            v.name, v.ty
+        )),
     }
 }
 

@@ -33,6 +33,7 @@ impl InputPoly {
     /// Number of reals in [`InputPoly::pack`].
     pub const PACKED: usize = 4;
     /// `fmi2SetReal`: a new value; derivatives from an earlier communication point are reset.
+    #[inline]
     pub fn set(&mut self, v: f64) {
         self.value = v;
         if !self.fresh {
@@ -41,15 +42,12 @@ impl InputPoly {
         }
     }
     /// `fmi2SetRealInputDerivatives` of order 1 or 2.
+    #[inline]
     pub fn set_derivative(&mut self, order: i32, v: f64) -> Result<()> {
         match order {
             1 => self.d1 = Some(v),
             2 => self.d2 = Some(v),
-            _ => {
-                return Err(Error::Fmi(format!(
-                    "input derivative order {order} not supported (1 or 2)"
-                )))
-            }
+            _ => return Err(bad_order(order)),
         }
         self.fresh = true;
         Ok(())
@@ -94,6 +92,13 @@ impl InputPoly {
     }
 }
 
+#[cold]
+fn bad_order(order: i32) -> Error {
+    Error::Fmi(format!(
+        "input derivative order {order} not supported (1 or 2)"
+    ))
+}
+
 /// A model's restorable content: every parameter, input and state as reals and integers.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ModelSnapshot {
@@ -117,6 +122,29 @@ pub trait Model: Send {
     fn check_real(&self, vr: u32, v: f64) -> Result<()>;
     /// Applies a value already checked by [`Model::check_real`].
     fn set_real(&mut self, vr: u32, v: f64) -> Result<()>;
+    /// [`Model::get_real`] for several variables: one dynamic call per `fmi2GetReal` (the
+    /// default is compiled per model, so the per-variable calls inside are static).
+    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = self.get_real(vr)?;
+        }
+        Ok(())
+    }
+    /// [`Model::check_real`] for several values; on a refusal, the index of the value with the
+    /// error.
+    fn check_reals(&self, vrs: &[u32], vals: &[f64]) -> std::result::Result<(), (usize, Error)> {
+        for (i, (&vr, &v)) in vrs.iter().zip(vals).enumerate() {
+            self.check_real(vr, v).map_err(|e| (i, e))?;
+        }
+        Ok(())
+    }
+    /// [`Model::set_real`] for several values already checked by [`Model::check_reals`].
+    fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            self.set_real(vr, v)?;
+        }
+        Ok(())
+    }
     /// Value of an Integer variable.
     fn get_integer(&self, vr: u32) -> Result<i32> {
         Err(Error::Fmi(format!(
@@ -133,6 +161,14 @@ pub trait Model: Send {
     }
     /// `fmi2SetRealInputDerivatives` for one input.
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()>;
+    /// [`Model::set_input_derivative`] for several (checked by the instance: inputs, orders 1
+    /// or 2, finite values); one dynamic call per `fmi2SetRealInputDerivatives`.
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
+            self.set_input_derivative(vr, o, v)?;
+        }
+        Ok(())
+    }
     /// `fmi2GetRealOutputDerivatives` for one output at the current communication point.
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
     /// Advances the model from its time t by h (> 0).
@@ -178,6 +214,7 @@ pub fn check_order(order: i32) -> Result<()> {
 }
 
 /// Error for a value reference that does not exist in the model.
+#[cold]
 pub fn unknown_vr(vr: u32) -> Error {
     Error::Fmi(format!("unknown value reference {vr}"))
 }

@@ -74,6 +74,7 @@ impl Model for MovingForceFmu {
     fn set_time(&mut self, t: f64) {
         self.t = t;
     }
+    #[inline]
     fn get_real(&self, vr: u32) -> Result<f64> {
         let f = &self.force;
         Ok(match vr {
@@ -84,6 +85,7 @@ impl Model for MovingForceFmu {
             _ => return Err(unknown_vr(vr)),
         })
     }
+    #[inline]
     fn check_real(&self, vr: u32, v: f64) -> Result<()> {
         match vr {
             VR_P => check_finite("P", v),
@@ -92,6 +94,7 @@ impl Model for MovingForceFmu {
             _ => Err(unknown_vr(vr)),
         }
     }
+    #[inline]
     fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
         self.check_real(vr, v)?;
         match vr {

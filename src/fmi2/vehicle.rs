@@ -132,6 +132,7 @@ impl Model for VehicleFmu {
         self.t = t;
     }
 
+    #[inline]
     fn get_real(&self, vr: u32) -> Result<f64> {
         let p = &self.params;
         Ok(match vr {
@@ -153,6 +154,7 @@ impl Model for VehicleFmu {
         })
     }
 
+    #[inline]
     fn check_real(&self, vr: u32, v: f64) -> Result<()> {
         match vr {
             VR_MASS => check_positive("M", v),
@@ -166,6 +168,7 @@ impl Model for VehicleFmu {
         }
     }
 
+    #[inline]
     fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
         self.check_real(vr, v)?;
         match vr {
@@ -185,6 +188,7 @@ impl Model for VehicleFmu {
         Ok(())
     }
 
+    #[inline]
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
         match vr {
             VR_W => self.w.set_derivative(order, v),

@@ -415,14 +415,20 @@ impl Instance {
         }
     }
 
+    #[inline]
     fn funcs(&self) -> Result<&Functions> {
         if self.fatal {
-            return Err(Error::Fmi(format!(
-                "instance `{}` returned fmi2Fatal earlier; it cannot be used any more",
-                self.name
-            )));
+            return Err(self.fatal_error());
         }
         Ok(&self.fmu.inner.functions)
+    }
+
+    #[cold]
+    fn fatal_error(&self) -> Error {
+        Error::Fmi(format!(
+            "instance `{}` returned fmi2Fatal earlier; it cannot be used any more",
+            self.name
+        ))
     }
 
     /// Maps a status to Ok (fmi2OK, fmi2Warning) or an error naming the call.
@@ -527,11 +533,10 @@ impl Instance {
         self.check(s, "fmi2DoStep")
     }
 
+    #[inline]
     fn same_len(&self, call: &str, a: usize, b: usize) -> Result<()> {
         if a != b {
-            return Err(Error::Fmi(format!(
-                "{call}: {a} value references but {b} values"
-            )));
+            return Err(length_mismatch(call, a, b));
         }
         Ok(())
     }
@@ -810,4 +815,9 @@ impl Drop for Instance {
         unsafe { f(self.component) };
         self.component = std::ptr::null_mut();
     }
+}
+
+#[cold]
+fn length_mismatch(call: &str, a: usize, b: usize) -> Error {
+    Error::Fmi(format!("{call}: {a} value references but {b} values"))
 }
