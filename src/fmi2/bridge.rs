@@ -193,6 +193,8 @@ pub struct ModalBackend {
     qd: Vec<f64>,
     /// φ_n(L/2), n = 1..=N (computed once, as `shape(n, L/2)[0]` would).
     phi_mid: Vec<f64>,
+    /// Wave numbers k_n = nπ/L.
+    k: Vec<f64>,
     /// `shape_along(n, x)` for every mode at the last contact path x (its bits are the key): a
     /// new force alone needs no sine or cosine.
     shapes: RefCell<ShapeCache>,
@@ -215,12 +217,15 @@ impl ModalBackend {
             q: vec![0.0; n],
             qd: vec![0.0; n],
             phi_mid: Vec::new(),
+            k: Vec::new(),
             shapes: RefCell::new(ShapeCache {
                 key: None,
                 p: vec![[0.0; 4]; n],
             }),
         };
-        let xm = 0.5 * b.bridge.params().length;
+        let length = b.bridge.params().length;
+        b.k = (1..=n).map(|k| k as f64 * PI / length).collect();
+        let xm = 0.5 * length;
         b.phi_mid = (1..=n).map(|k| b.shape(k, xm)[0]).collect();
         Ok(b)
     }
@@ -230,7 +235,7 @@ impl ModalBackend {
         if !self.bridge.on_span(x) {
             return [0.0; 4];
         }
-        let k = n as f64 * PI / self.bridge.params().length;
+        let k = self.k[n - 1];
         let (s, c) = (k * x).sin_cos();
         [s, k * c, -k * k * s, -k * k * k * c]
     }
@@ -587,6 +592,7 @@ impl Model for BridgeFmu {
     }
 
     /// The outputs straight from the cached values (one look-up for all of them).
+    #[inline]
     fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         for (o, &vr) in out.iter_mut().zip(vrs) {
             *o = match vr {

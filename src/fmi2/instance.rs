@@ -6,7 +6,7 @@ use std::ffi::CString;
 use crate::error::{Error, Result};
 use crate::fmi2::bridge::BridgeFmu;
 use crate::fmi2::fmustate::{self, Snapshot};
-use crate::fmi2::model::Model;
+use crate::fmi2::model::{Model, ModelSnapshot};
 use crate::fmi2::moving_force::MovingForceFmu;
 use crate::fmi2::state_machine::{Func, State};
 use crate::fmi2::types::{fmi2Status, Logger};
@@ -63,12 +63,114 @@ impl ModelKind {
             ModelKind::MovingForce => Table(crate::fmi2::moving_force::VARIABLES),
         }
     }
-    pub fn new_model(self) -> Box<dyn Model> {
+    pub fn new_model(self) -> AnyModel {
         match self {
-            ModelKind::Bridge => Box::new(BridgeFmu::new()),
-            ModelKind::Vehicle => Box::new(VehicleFmu::new()),
-            ModelKind::MovingForce => Box::new(MovingForceFmu::new()),
+            ModelKind::Bridge => AnyModel::Bridge(BridgeFmu::new()),
+            ModelKind::Vehicle => AnyModel::Vehicle(VehicleFmu::new()),
+            ModelKind::MovingForce => AnyModel::MovingForce(MovingForceFmu::new()),
         }
+    }
+}
+
+/// One of the three models. An enum rather than `Box<dyn Model>` so that each FMI call
+/// dispatches once and the model's code inlines into it (the per-call cost is most of a
+/// co-simulation step for these small models).
+pub enum AnyModel {
+    Bridge(BridgeFmu),
+    Vehicle(VehicleFmu),
+    MovingForce(MovingForceFmu),
+}
+
+/// `$e` with `$m` bound to the model inside `$self`.
+macro_rules! each {
+    ($self:expr, $m:ident => $e:expr) => {
+        match $self {
+            AnyModel::Bridge($m) => $e,
+            AnyModel::Vehicle($m) => $e,
+            AnyModel::MovingForce($m) => $e,
+        }
+    };
+}
+
+impl Model for AnyModel {
+    #[inline]
+    fn table(&self) -> Table {
+        each!(self, m => m.table())
+    }
+    #[inline]
+    fn time(&self) -> f64 {
+        each!(self, m => m.time())
+    }
+    #[inline]
+    fn set_time(&mut self, t: f64) {
+        each!(self, m => m.set_time(t))
+    }
+    #[inline]
+    fn get_real(&self, vr: u32) -> Result<f64> {
+        each!(self, m => m.get_real(vr))
+    }
+    #[inline]
+    fn check_real(&self, vr: u32, v: f64) -> Result<()> {
+        each!(self, m => m.check_real(vr, v))
+    }
+    #[inline]
+    fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
+        each!(self, m => m.set_real(vr, v))
+    }
+    #[inline]
+    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        each!(self, m => m.get_reals(vrs, out))
+    }
+    #[inline]
+    fn check_reals(&self, vrs: &[u32], vals: &[f64]) -> std::result::Result<(), (usize, Error)> {
+        each!(self, m => m.check_reals(vrs, vals))
+    }
+    #[inline]
+    fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        each!(self, m => m.set_reals(vrs, vals))
+    }
+    #[inline]
+    fn get_integer(&self, vr: u32) -> Result<i32> {
+        each!(self, m => m.get_integer(vr))
+    }
+    #[inline]
+    fn check_integer(&self, vr: u32, v: i32) -> Result<()> {
+        each!(self, m => m.check_integer(vr, v))
+    }
+    #[inline]
+    fn set_integer(&mut self, vr: u32, v: i32) -> Result<()> {
+        each!(self, m => m.set_integer(vr, v))
+    }
+    #[inline]
+    fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
+        each!(self, m => m.set_input_derivative(vr, order, v))
+    }
+    #[inline]
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
+        each!(self, m => m.set_input_derivatives(vrs, orders, vals))
+    }
+    #[inline]
+    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {
+        each!(self, m => m.output_derivative(vr, order))
+    }
+    #[inline]
+    fn do_step(&mut self, h: f64) -> Result<()> {
+        each!(self, m => m.do_step(h))
+    }
+    fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
+        each!(self, m => m.nonfinite_output())
+    }
+    fn snapshot(&self) -> ModelSnapshot {
+        each!(self, m => m.snapshot())
+    }
+    fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
+        each!(self, m => m.restore(s))
+    }
+    fn reset(&mut self) {
+        each!(self, m => m.reset())
+    }
+    fn arm_panic(&mut self) {
+        each!(self, m => m.arm_panic())
     }
 }
 
@@ -138,7 +240,7 @@ pub struct Instance {
     logger: Logger,
     log_mask: u32,
     pub state: State,
-    model: Box<dyn Model>,
+    model: AnyModel,
     /// The model's variables by value reference (the table is the same for every model of a kind).
     vars: VrIndex,
     stop_time: Option<f64>,
@@ -404,7 +506,7 @@ impl Instance {
         vrs: &[u32],
         out: &mut [f64],
         what: &str,
-        fill: impl FnOnce(&dyn Model, &[u32], &mut [f64]) -> Result<()>,
+        fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
     ) -> Result<()> {
         let n = vrs.len().min(out.len());
         let mut stack = [0.0; GET_BUFFER];
@@ -415,7 +517,7 @@ impl Instance {
             heap.resize(n, 0.0);
             &mut heap[..]
         };
-        fill(&*self.model, &vrs[..n], buf)?;
+        fill(&self.model, &vrs[..n], buf)?;
         self.refuse_nonfinite(vrs, buf, what)?;
         out[..n].copy_from_slice(buf);
         Ok(())

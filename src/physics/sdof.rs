@@ -230,8 +230,18 @@ impl StepperCache {
     }
 
     /// The steppers for step length `h` (built on first use).
+    #[inline]
     pub fn get(&mut self, h: f64) -> &[Stepper] {
         let key = h.to_bits();
+        // The common case: the same step length as last time.
+        if self.entries.last().is_some_and(|(k, _)| *k == key) {
+            return &self.entries[self.entries.len() - 1].1;
+        }
+        self.get_slow(key, h)
+    }
+
+    #[inline(never)]
+    fn get_slow(&mut self, key: u64, h: f64) -> &[Stepper] {
         match self.entries.iter().rposition(|(k, _)| *k == key) {
             Some(i) if i + 1 == self.entries.len() => {}
             Some(i) => {
