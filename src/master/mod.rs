@@ -277,6 +277,17 @@ struct Action {
     vals: Vec<f64>,
 }
 
+/// Where a recorded value is after the exchange.
+#[derive(Clone, Copy, Debug)]
+enum RecSrc {
+    /// An exchanged output: (component, output slot).
+    Out(usize, usize),
+    /// Read with the exchange: (plan action, index in its values).
+    Plan(usize, usize),
+    /// Read by the recording itself: (component, index in its recorded values).
+    Own(usize, usize),
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Conn {
     src: usize,
@@ -315,6 +326,10 @@ pub struct Master<S: CoSimSlave> {
     out_der_len: Vec<usize>,
     /// Recording: `n_cols` values per output-grid row.
     n_cols: usize,
+    /// The source of each recorded column.
+    rec_map: Vec<(RecSrc, usize)>,
+    /// Components whose recorded outputs are read by a call of their own.
+    rec_read: Vec<usize>,
     rows: Vec<f64>,
     rows_done: usize,
     grid: Grid,
@@ -544,6 +559,28 @@ impl<S: CoSimSlave> Master<S> {
                 }
             }
         }
+        // Where each recorded column comes from, and which components need a read of their own.
+        let mut rec_map = Vec::with_capacity(records.len());
+        let mut rec_read = Vec::new();
+        for (c, port) in ports.iter().enumerate() {
+            for &(slot, col) in &port.rec_from_out {
+                rec_map.push((RecSrc::Out(c, slot), col));
+            }
+            match (port.rec_in_plan, &plan) {
+                (Some((ai, off)), Some(_)) => {
+                    for (k, &col) in port.rec_col.iter().enumerate() {
+                        rec_map.push((RecSrc::Plan(ai, off + k), col));
+                    }
+                }
+                _ if port.rec_vrs.is_empty() => {}
+                _ => {
+                    rec_read.push(c);
+                    for (k, &col) in port.rec_col.iter().enumerate() {
+                        rec_map.push((RecSrc::Own(c, k), col));
+                    }
+                }
+            }
+        }
         let n_cols = records.len();
         let nconn = conns.len();
         Ok(Master {
@@ -564,6 +601,8 @@ impl<S: CoSimSlave> Master<S> {
             out_der: vec![[0.0; 2]; nconn],
             out_der_len,
             n_cols,
+            rec_map,
+            rec_read,
             rows: vec![0.0; (grid.n + 1) * n_cols],
             rows_done: 0,
             grid,
@@ -675,24 +714,20 @@ impl<S: CoSimSlave> Master<S> {
     }
 
     fn record(&mut self, row: usize) -> Result<()> {
-        for c in 0..self.slaves.len() {
+        for &c in &self.rec_read {
             let port = &mut self.ports[c];
-            for &(slot, col) in &port.rec_from_out {
-                self.rows[row * self.n_cols + col] = port.out_vals[slot];
-            }
-            if port.rec_vrs.is_empty() {
-                continue;
-            }
-            let vals = match (port.rec_in_plan, &self.plan) {
-                (Some((ai, off)), Some(plan)) => &plan[ai].vals[off..],
-                _ => {
-                    self.slaves[c].get_real(&port.rec_vrs, &mut port.rec_vals)?;
-                    &port.rec_vals[..]
-                }
+            self.slaves[c].get_real(&port.rec_vrs, &mut port.rec_vals)?;
+        }
+        let dst = &mut self.rows[row * self.n_cols..(row + 1) * self.n_cols];
+        for &(src, col) in &self.rec_map {
+            dst[col] = match src {
+                RecSrc::Out(c, slot) => self.ports[c].out_vals[slot],
+                RecSrc::Own(c, k) => self.ports[c].rec_vals[k],
+                RecSrc::Plan(ai, k) => match &self.plan {
+                    Some(plan) => plan[ai].vals[k],
+                    None => f64::NAN,
+                },
             };
-            for (k, &col) in port.rec_col.iter().enumerate() {
-                self.rows[row * self.n_cols + col] = vals[k];
-            }
         }
         self.rows_done = row + 1;
         Ok(())

@@ -282,15 +282,29 @@ impl ModalStepper {
         let x0 = load(0.0).x;
         let vx_est = (load(h).x - x0) / h;
         let hmax = Self::max_substep(bridge, vx_est);
-        let nsub = (h / hmax).ceil().max(1.0) as usize;
+        // (h ≤ hmax gives ceil(h / hmax) = 1 without the division and the rounding call.)
+        let nsub = if h <= hmax {
+            1
+        } else {
+            (h / hmax).ceil().max(1.0) as usize
+        };
         let hs = h / nsub as f64;
+        let length = bridge.params().length;
         for s in 0..nsub {
             let t0 = s as f64 * hs;
             let xa = load(t0).x;
             let xb = load(t0 + hs).x;
+            if xa * xb >= 0.0 && (xa - length) * (xb - length) >= 0.0 {
+                // No crossing of an edge: one piece (the same arithmetic as the general case).
+                let end = t0 + hs;
+                if end > t0 {
+                    self.advance_piece(bridge, q, qd, (t0, end - t0), speed, &mut load);
+                }
+                continue;
+            }
             // Split the sub-step where the contact crosses x = 0 or x = L.
             let mut cuts: Vec<f64> = Vec::new();
-            for edge in [0.0, bridge.params().length] {
+            for edge in [0.0, length] {
                 if (xa - edge) * (xb - edge) < 0.0 {
                     cuts.push(find_crossing(&mut load, t0, t0 + hs, edge));
                 }

@@ -101,7 +101,11 @@ impl VehicleStepper {
         mut contact: impl FnMut(f64) -> (f64, f64),
     ) {
         let hmax = self.hmax;
-        let nsub = (h / hmax).ceil().max(1.0) as usize;
+        let nsub = if h <= hmax {
+            1
+        } else {
+            (h / hmax).ceil().max(1.0) as usize
+        };
         let hs = h / nsub as f64;
         let st = &self.cache.get(hs)[0];
         let p = &self.params;
