@@ -263,6 +263,8 @@ struct Ports {
     fresh: bool,
     /// Gauss–Seidel: a component stepping later interpolates from one of these outputs.
     feeds_later: bool,
+    /// Some input of this component is interpolated (Gauss–Seidel, source stepping earlier).
+    has_interp: bool,
 }
 
 /// One call of the exchange plan: set some inputs of a component, or read some of its outputs.
@@ -446,6 +448,9 @@ impl<S: CoSimSlave> Master<S> {
             if cn.interp {
                 ports[cn.src].feeds_later = true;
             }
+        }
+        for port in ports.iter_mut() {
+            port.has_interp = port.in_conn.iter().any(|&ci| conns[ci].interp);
         }
         let p = opts.extrapolation;
         if p > 0 {
@@ -705,9 +710,12 @@ impl<S: CoSimSlave> Master<S> {
         }
         self.hist_t.copy_within(0..HIST - 1, 1);
         self.hist_t[0] = t;
-        for (ci, c) in self.conns.iter().enumerate() {
-            let h = &mut self.hist_y[ci];
-            h.copy_within(0..HIST - 1, 1);
+        // Order 0 uses the newest value only.
+        let shift = self.opts.extrapolation > 0;
+        for (h, c) in self.hist_y.iter_mut().zip(&self.conns) {
+            if shift {
+                h.copy_within(0..HIST - 1, 1);
+            }
             h[0] = self.ports[c.src].out_vals[c.src_slot];
         }
         self.hist_len = (self.hist_len + 1).min(HIST);
@@ -800,6 +808,12 @@ impl<S: CoSimSlave> Master<S> {
     /// = 0" may treat that differently from "no derivative" (the Bridge then ignores `contact.vx`).
     fn step_component(&mut self, c: usize, t: f64, tn: f64, no_interp: bool) -> Result<()> {
         let p = self.opts.extrapolation;
+        if p == 0 && (no_interp || !self.ports[c].has_interp) && self.plan.is_some() {
+            // Zero-order hold of the values the exchange plan has just set (each input once,
+            // after its source was read for the last time): nothing to send.
+            self.ports[c].fresh = false;
+            return self.slaves[c].do_step(t, tn - t);
+        }
         let n_in = self.ports[c].in_conn.len();
         let mut n_der = 0;
         for slot in 0..n_in {
