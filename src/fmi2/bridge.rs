@@ -2,7 +2,7 @@
 //! `contact.vx`), with pluggable physics behind [`BridgeBackend`] (today the exact modal backend
 //! over [`crate::physics::ModalBridge`]; an FE beam can be added as a second backend).
 
-use std::cell::{OnceCell, RefCell};
+use std::cell::{Cell, OnceCell, RefCell};
 use std::f64::consts::PI;
 
 use crate::error::{check_non_negative, check_positive, Error, Result};
@@ -145,6 +145,11 @@ pub trait BridgeBackend: Send {
             contact: [o.contact[0], o.contact[1]],
             midspan: [o.midspan[0], o.midspan[1], o.midspan[2]],
         }
+    }
+    /// The midspan acceleration alone (after a new contact force with the same contact path),
+    /// bit-identical to `output_values(path).midspan[2]`.
+    fn midspan_acceleration(&self, path: &ContactPath) -> f64 {
+        self.output_values(path).midspan[2]
     }
     /// Advances the state over [0, h] under the contact load of `path`.
     fn advance(&mut self, h: f64, path: &ContactPath);
@@ -386,6 +391,26 @@ impl BridgeBackend for ModalBackend {
         Values { contact, midspan }
     }
 
+    /// The midspan sum of [`ModalBackend::output_values`] alone (same operations, same order).
+    fn midspan_acceleration(&self, path: &ContactPath) -> f64 {
+        let shapes = self.shapes_along(path);
+        let r = self.bridge.damping_rate();
+        let lf = self.bridge.load_factor();
+        let f0 = path.f[0];
+        let mut a = 0.0;
+        for (((&q0, &q1), (&w, &phi)), p) in self
+            .q
+            .iter()
+            .zip(&self.qd)
+            .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
+            .zip(shapes.p.iter())
+        {
+            let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
+            a += q2 * phi;
+        }
+        a
+    }
+
     fn state_is_finite(&self) -> bool {
         self.q.iter().chain(&self.qd).all(|v| v.is_finite())
     }
@@ -440,6 +465,9 @@ pub struct BridgeFmu {
     /// The output values at the current communication point, computed at the first read after
     /// any change (set, step, restore) and reused by every further read.
     values: OnceCell<Values>,
+    /// `midspan.a` when it is not `values.midspan[2]`: a new contact force alone changes only
+    /// the midspan acceleration (`Some(None)`: to be recomputed; `None`: take it from `values`).
+    acc: Cell<Option<Option<f64>>>,
     /// The outputs with their derivatives, computed at the first derivative query after any
     /// change.
     cache: OnceCell<Outputs>,
@@ -465,6 +493,7 @@ impl BridgeFmu {
             t: 0.0,
             panic_armed: false,
             values: OnceCell::new(),
+            acc: Cell::new(None),
             cache: OnceCell::new(),
         }
     }
@@ -513,9 +542,36 @@ impl BridgeFmu {
             .get_or_init(|| self.backend.output_values(&self.path()))
     }
 
+    /// `midspan.a` at the current communication point.
+    #[inline]
+    fn midspan_acceleration(&self) -> f64 {
+        match self.acc.get() {
+            None => self.values().midspan[2],
+            Some(Some(a)) => a,
+            Some(None) => {
+                let a = self.backend.midspan_acceleration(&self.path());
+                self.acc.set(Some(Some(a)));
+                a
+            }
+        }
+    }
+
+    /// A new contact force: only the midspan acceleration (and the derivatives) change.
+    #[inline]
+    fn set_force(&mut self, v: f64) {
+        self.force.set(v);
+        if self.values.get().is_some() {
+            *self.acc.get_mut() = Some(None);
+        }
+        if self.cache.get().is_some() {
+            self.cache = OnceCell::new();
+        }
+    }
+
     /// Forgets the cached outputs (an input, a parameter or the state changed).
     #[inline]
     fn invalidate(&mut self) {
+        *self.acc.get_mut() = None;
         if self.values.get().is_some() {
             self.values = OnceCell::new();
         }
@@ -585,7 +641,7 @@ impl Model for BridgeFmu {
             VR_V => self.values().contact[1],
             VR_MID_W => self.values().midspan[0],
             VR_MID_V => self.values().midspan[1],
-            VR_MID_A => self.values().midspan[2],
+            VR_MID_A => self.midspan_acceleration(),
             VR_N_MODES | VR_N_ELEMENTS => return Err(integer_vr(vr)),
             _ => return Err(unknown_vr(vr)),
         })
@@ -600,7 +656,7 @@ impl Model for BridgeFmu {
                 VR_V => self.values().contact[1],
                 VR_MID_W => self.values().midspan[0],
                 VR_MID_V => self.values().midspan[1],
-                VR_MID_A => self.values().midspan[2],
+                VR_MID_A => self.midspan_acceleration(),
                 _ => self.get_real(vr)?,
             };
         }
@@ -617,9 +673,12 @@ impl Model for BridgeFmu {
 
     #[inline]
     fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
+        if vr == VR_F {
+            self.set_force(v);
+            return Ok(());
+        }
         self.invalidate();
         match vr {
-            VR_F => self.force.set(v),
             VR_X => self.x.set(v),
             VR_VX => self.vx.set(v),
             _ => {
@@ -731,7 +790,7 @@ impl Model for BridgeFmu {
 
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         // All five outputs come from one cached evaluation (which the next reads reuse).
-        if self.values().all_finite() {
+        if self.values().all_finite() && self.midspan_acceleration().is_finite() {
             None
         } else {
             crate::fmi2::model::first_nonfinite_output(self)
@@ -800,6 +859,7 @@ impl Model for BridgeFmu {
             t: head[0],
             panic_armed: false,
             values: OnceCell::new(),
+            acc: Cell::new(None),
             cache: OnceCell::new(),
         };
         Ok(())
@@ -854,6 +914,13 @@ mod tests {
                     let want = [v.contact[0], v.contact[1], v.midspan[0], v.midspan[1], v.midspan[2]][k];
                     assert_eq!(one[0].to_bits(), want.to_bits());
                 }
+                // A new force alone: midspan.a from the partial update equals a fresh read.
+                let w_before = b.get_real(VR_MID_W).unwrap();
+                b.set_real(VR_F, 150_000.0 + 10.0 * step as f64).unwrap();
+                let a = b.get_real(VR_MID_A).unwrap();
+                let fresh = b.backend.output_values(&b.path()).midspan[2];
+                assert_eq!(a.to_bits(), fresh.to_bits());
+                assert_eq!(b.get_real(VR_MID_W).unwrap().to_bits(), w_before.to_bits());
                 b.do_step(0.02).unwrap();
             }
             // 40 steps of 20 ms at 44 m/s: the contact has left the 30 m span.
