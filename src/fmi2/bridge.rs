@@ -903,15 +903,27 @@ mod tests {
                 }
                 let d = b.backend.output_derivatives(&b.path());
                 let v = b.backend.output_values(&b.path());
-                assert_eq!(v.contact.map(f64::to_bits), [d.contact[0], d.contact[1]].map(f64::to_bits));
+                assert_eq!(
+                    v.contact.map(f64::to_bits),
+                    [d.contact[0], d.contact[1]].map(f64::to_bits)
+                );
                 assert_eq!(
                     v.midspan.map(f64::to_bits),
                     [d.midspan[0], d.midspan[1], d.midspan[2]].map(f64::to_bits)
                 );
-                for (k, vr) in [VR_W, VR_V, VR_MID_W, VR_MID_V, VR_MID_A].into_iter().enumerate() {
+                for (k, vr) in [VR_W, VR_V, VR_MID_W, VR_MID_V, VR_MID_A]
+                    .into_iter()
+                    .enumerate()
+                {
                     let mut one = [0.0];
                     b.get_reals(&[vr], &mut one).unwrap();
-                    let want = [v.contact[0], v.contact[1], v.midspan[0], v.midspan[1], v.midspan[2]][k];
+                    let want = [
+                        v.contact[0],
+                        v.contact[1],
+                        v.midspan[0],
+                        v.midspan[1],
+                        v.midspan[2],
+                    ][k];
                     assert_eq!(one[0].to_bits(), want.to_bits());
                 }
                 // A new force alone: midspan.a from the partial update equals a fresh read.

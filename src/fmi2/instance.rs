@@ -456,7 +456,10 @@ impl Instance {
     }
 
     #[inline(never)]
-    fn check_settable_slow(&self, v: &'static crate::fmi2::variables::Variable) -> Result<&'static str> {
+    fn check_settable_slow(
+        &self,
+        v: &'static crate::fmi2::variables::Variable,
+    ) -> Result<&'static str> {
         let ok = match (v.causality, v.variability) {
             (Causality::Parameter, Variability::Fixed) => {
                 matches!(self.state, State::Instantiated | State::InitializationMode)
