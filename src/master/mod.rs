@@ -250,15 +250,9 @@ struct Ports {
     oder_vals: Vec<f64>,
     /// (connection, order) of each output-derivative entry.
     oder_dest: Vec<(usize, usize)>,
+    /// Recorded outputs that are not exchanged (read with the exchange or by the recording).
     rec_vrs: Vec<u32>,
     rec_vals: Vec<f64>,
-    /// Column of each recorded value.
-    rec_col: Vec<usize>,
-    /// Recorded outputs that are also exchanged: (output slot, column).
-    rec_from_out: Vec<(usize, usize)>,
-    /// The other recorded outputs are read with the exchange: (plan action, offset of the first
-    /// one in its values), when the component's last plan action is a read (every input set).
-    rec_in_plan: Option<(usize, usize)>,
     /// `out_vals` hold the FMU's current outputs (read after a step, nothing set or stepped since).
     fresh: bool,
     /// Gauss–Seidel: a component stepping later interpolates from one of these outputs.
@@ -498,6 +492,10 @@ impl<S: CoSimSlave> Master<S> {
                 }
             }
         }
+        // Where each recorded column comes from: exchanged outputs now, the others (columns in
+        // `rec_cols`, per component) once the exchange plan is known.
+        let mut rec_map = Vec::with_capacity(records.len());
+        let mut rec_cols: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (col, (c, var)) in records.iter().enumerate() {
             let s = slaves
                 .get(*c)
@@ -506,11 +504,11 @@ impl<S: CoSimSlave> Master<S> {
                 Error::Fmi(format!("recording `{}.{var}`: {}", s.name(), strip(&e)))
             })?;
             if let Some(slot) = ports[*c].out_vrs.iter().position(|&v| v == vr) {
-                ports[*c].rec_from_out.push((slot, col));
+                rec_map.push((RecSrc::Out(*c, slot), col));
             } else {
                 ports[*c].rec_vrs.push(vr);
                 ports[*c].rec_vals.push(0.0);
-                ports[*c].rec_col.push(col);
+                rec_cols[*c].push(col);
             }
         }
         // Communication points: the grid plus a point just after each restart time inside it.
@@ -548,39 +546,28 @@ impl<S: CoSimSlave> Master<S> {
         let mut plan = exchange_plan(&slaves, &ports, &conns, &order);
         // Read the recorded outputs of a component in the same fmi2GetReal as its last exchanged
         // outputs when every input has been set by then (the values are the same: nothing is set
-        // or stepped between the exchange and the recording).
-        if let Some(plan) = plan.as_mut() {
-            for (c, port) in ports.iter_mut().enumerate() {
-                if port.rec_vrs.is_empty() {
-                    continue;
-                }
-                if let Some(ai) = plan.iter().rposition(|a| a.comp == c) {
-                    let a = &mut plan[ai];
-                    if !a.set {
-                        port.rec_in_plan = Some((ai, a.vrs.len()));
-                        a.vrs.extend_from_slice(&port.rec_vrs);
-                        a.vals.resize(a.vrs.len(), 0.0);
-                    }
-                }
-            }
-        }
-        // Where each recorded column comes from, and which components need a read of their own.
-        let mut rec_map = Vec::with_capacity(records.len());
+        // or stepped between the exchange and the recording); otherwise by a read of their own.
         let mut rec_read = Vec::new();
         for (c, port) in ports.iter().enumerate() {
-            for &(slot, col) in &port.rec_from_out {
-                rec_map.push((RecSrc::Out(c, slot), col));
+            if port.rec_vrs.is_empty() {
+                continue;
             }
-            match (port.rec_in_plan, &plan) {
-                (Some((ai, off)), Some(_)) => {
-                    for (k, &col) in port.rec_col.iter().enumerate() {
+            let last_read = plan.as_mut().and_then(|plan| {
+                let ai = plan.iter().rposition(|a| a.comp == c)?;
+                (!plan[ai].set).then_some((ai, &mut plan[ai]))
+            });
+            match last_read {
+                Some((ai, a)) => {
+                    let off = a.vrs.len();
+                    a.vrs.extend_from_slice(&port.rec_vrs);
+                    a.vals.resize(a.vrs.len(), 0.0);
+                    for (k, &col) in rec_cols[c].iter().enumerate() {
                         rec_map.push((RecSrc::Plan(ai, off + k), col));
                     }
                 }
-                _ if port.rec_vrs.is_empty() => {}
-                _ => {
+                None => {
                     rec_read.push(c);
-                    for (k, &col) in port.rec_col.iter().enumerate() {
+                    for (k, &col) in rec_cols[c].iter().enumerate() {
                         rec_map.push((RecSrc::Own(c, k), col));
                     }
                 }
