@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-use super::sdof::{Oscillator, StepperCache, GAUSS4_NODES, NODES};
+use super::sdof::{substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
 use crate::error::{check_non_negative, check_positive, Error, Result};
 
 /// Largest number of modes accepted anywhere (FMU parameter `n_modes` included).
@@ -282,12 +282,7 @@ impl ModalStepper {
         let x0 = load(0.0).x;
         let vx_est = (load(h).x - x0) / h;
         let hmax = Self::max_substep(bridge, vx_est);
-        // (h ≤ hmax gives ceil(h / hmax) = 1 without the division and the rounding call.)
-        let nsub = if h <= hmax {
-            1
-        } else {
-            (h / hmax).ceil().max(1.0) as usize
-        };
+        let nsub = substeps(h, hmax);
         let hs = h / nsub as f64;
         let length = bridge.params().length;
         for s in 0..nsub {

@@ -9,7 +9,7 @@
 
 use super::bridge::{find_crossing, BridgeParams, PointLoad};
 use super::fe_beam::{FeBeam, FeOptions};
-use super::sdof::{Oscillator, StepperCache, GAUSS4_NODES, NODES};
+use super::sdof::{substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
 use crate::error::{Error, Result};
 
 /// Largest element count of the modal FE form: set-up (closed-form modes, O(N²)) and each step
@@ -175,7 +175,7 @@ impl FeModalStepper {
         } else {
             1.0e-3
         };
-        let nsub = (h / hmax).ceil().max(1.0) as usize;
+        let nsub = substeps(h, hmax);
         let hs = h / nsub as f64;
         for s in 0..nsub {
             let t0 = s as f64 * hs;

@@ -177,6 +177,17 @@ fn lagrange(i: usize, tau: f64) -> f64 {
     l
 }
 
+/// Number of equal sub-steps of at most `hmax` in a step of length `h` (> 0): ⌈h / hmax⌉, at
+/// least 1; a step that fits needs neither the division nor the rounding call.
+#[inline]
+pub fn substeps(h: f64, hmax: f64) -> usize {
+    if h <= hmax {
+        1
+    } else {
+        (h / hmax).ceil().max(1.0) as usize
+    }
+}
+
 /// Precomputed exact step of one [`Oscillator`] over a fixed length `h`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stepper {

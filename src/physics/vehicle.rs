@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::sdof::{Oscillator, StepperCache, GAUSS4_NODES, NODES};
+use super::sdof::{substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
 use crate::error::{check_non_negative, check_positive, Result};
 
 /// Vehicle parameters (SI). JSON names: `M`, `k`, `c`.
@@ -101,11 +101,7 @@ impl VehicleStepper {
         mut contact: impl FnMut(f64) -> (f64, f64),
     ) {
         let hmax = self.hmax;
-        let nsub = if h <= hmax {
-            1
-        } else {
-            (h / hmax).ceil().max(1.0) as usize
-        };
+        let nsub = substeps(h, hmax);
         let hs = h / nsub as f64;
         let st = &self.cache.get(hs)[0];
         let p = &self.params;
