@@ -313,6 +313,28 @@ impl ModalBackend {
     }
 }
 
+impl ModalBackend {
+    /// Per mode: q_n, q̇_n, q̈_n under the contact force `f0` (the same expression as
+    /// [`ModalBackend::modal_derivatives_with`]), φ_n(L/2) and the shapes along the contact path.
+    fn modal_values<'a>(
+        &'a self,
+        f0: f64,
+        shapes: &'a ShapeCache,
+    ) -> impl Iterator<Item = (f64, f64, f64, f64, &'a [f64; 4])> + 'a {
+        let r = self.bridge.damping_rate();
+        let lf = self.bridge.load_factor();
+        self.q
+            .iter()
+            .zip(&self.qd)
+            .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
+            .zip(shapes.p.iter())
+            .map(move |(((&q0, &q1), (&w, &phi)), p)| {
+                let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
+                (q0, q1, q2, phi, p)
+            })
+    }
+}
+
 impl BridgeBackend for ModalBackend {
     fn contact_derivatives(&self, path: &ContactPath) -> [f64; 4] {
         let mut out = [0.0; 4];
@@ -368,17 +390,7 @@ impl BridgeBackend for ModalBackend {
         let mut midspan = [0.0; 3];
         let on = self.bridge.on_span(path.x[0]);
         let shapes = self.shapes_along(path);
-        let r = self.bridge.damping_rate();
-        let lf = self.bridge.load_factor();
-        let f0 = path.f[0];
-        for (((&q0, &q1), (&w, &phi)), p) in self
-            .q
-            .iter()
-            .zip(&self.qd)
-            .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
-            .zip(shapes.p.iter())
-        {
-            let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
+        for (q0, q1, q2, phi, p) in self.modal_values(path.f[0], &shapes) {
             if on {
                 contact[0] += q0 * p[0];
                 contact[1] += q1 * p[0];
@@ -394,18 +406,8 @@ impl BridgeBackend for ModalBackend {
     /// The midspan sum of [`ModalBackend::output_values`] alone (same operations, same order).
     fn midspan_acceleration(&self, path: &ContactPath) -> f64 {
         let shapes = self.shapes_along(path);
-        let r = self.bridge.damping_rate();
-        let lf = self.bridge.load_factor();
-        let f0 = path.f[0];
         let mut a = 0.0;
-        for (((&q0, &q1), (&w, &phi)), p) in self
-            .q
-            .iter()
-            .zip(&self.qd)
-            .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
-            .zip(shapes.p.iter())
-        {
-            let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
+        for (_, _, q2, phi, _) in self.modal_values(path.f[0], &shapes) {
             a += q2 * phi;
         }
         a
@@ -465,9 +467,9 @@ pub struct BridgeFmu {
     /// The output values at the current communication point, computed at the first read after
     /// any change (set, step, restore) and reused by every further read.
     values: OnceCell<Values>,
-    /// `midspan.a` when it is not `values.midspan[2]`: a new contact force alone changes only
-    /// the midspan acceleration (`Some(None)`: to be recomputed; `None`: take it from `values`).
-    acc: Cell<Option<Option<f64>>>,
+    /// `midspan.a` at the current communication point: set with `values`, cleared by a new
+    /// contact force alone (which changes only the midspan acceleration), then recomputed alone.
+    acc: Cell<Option<f64>>,
     /// The outputs with their derivatives, computed at the first derivative query after any
     /// change.
     cache: OnceCell<Outputs>,
@@ -538,34 +540,46 @@ impl BridgeFmu {
 
     #[inline(never)]
     fn init_values(&self) -> &Values {
-        self.values
-            .get_or_init(|| self.backend.output_values(&self.path()))
+        self.values.get_or_init(|| {
+            let v = self.backend.output_values(&self.path());
+            self.acc.set(Some(v.midspan[2]));
+            v
+        })
+    }
+
+    /// The value of output `vr` (None: not an output).
+    #[inline]
+    fn output(&self, vr: u32) -> Option<f64> {
+        Some(match vr {
+            VR_W => self.values().contact[0],
+            VR_V => self.values().contact[1],
+            VR_MID_W => self.values().midspan[0],
+            VR_MID_V => self.values().midspan[1],
+            VR_MID_A => self.midspan_acceleration(),
+            _ => return None,
+        })
     }
 
     /// `midspan.a` at the current communication point.
     #[inline]
     fn midspan_acceleration(&self) -> f64 {
-        match self.acc.get() {
-            None => self.values().midspan[2],
-            Some(Some(a)) => a,
-            Some(None) => {
-                let a = self.backend.midspan_acceleration(&self.path());
-                self.acc.set(Some(Some(a)));
-                a
-            }
+        if let Some(a) = self.acc.get() {
+            return a;
         }
+        if self.values.get().is_none() {
+            return self.values().midspan[2];
+        }
+        let a = self.backend.midspan_acceleration(&self.path());
+        self.acc.set(Some(a));
+        a
     }
 
     /// A new contact force: only the midspan acceleration (and the derivatives) change.
     #[inline]
     fn set_force(&mut self, v: f64) {
         self.force.set(v);
-        if self.values.get().is_some() {
-            *self.acc.get_mut() = Some(None);
-        }
-        if self.cache.get().is_some() {
-            self.cache = OnceCell::new();
-        }
+        *self.acc.get_mut() = None;
+        self.forget_derivatives();
     }
 
     /// Forgets the cached outputs (an input, a parameter or the state changed).
@@ -575,6 +589,11 @@ impl BridgeFmu {
         if self.values.get().is_some() {
             self.values = OnceCell::new();
         }
+        self.forget_derivatives();
+    }
+
+    #[inline]
+    fn forget_derivatives(&mut self) {
         if self.cache.get().is_some() {
             self.cache = OnceCell::new();
         }
@@ -626,8 +645,12 @@ impl Model for BridgeFmu {
         self.t = t;
     }
 
+    /// Outputs first: the common read, without the parameter table.
     #[inline]
     fn get_real(&self, vr: u32) -> Result<f64> {
+        if let Some(x) = self.output(vr) {
+            return Ok(x);
+        }
         Ok(match vr {
             VR_L => self.params.length,
             VR_E => self.params.youngs_modulus,
@@ -637,30 +660,9 @@ impl Model for BridgeFmu {
             VR_F => self.force.value,
             VR_X => self.x.value,
             VR_VX => self.vx.value,
-            VR_W => self.values().contact[0],
-            VR_V => self.values().contact[1],
-            VR_MID_W => self.values().midspan[0],
-            VR_MID_V => self.values().midspan[1],
-            VR_MID_A => self.midspan_acceleration(),
             VR_N_MODES | VR_N_ELEMENTS => return Err(integer_vr(vr)),
             _ => return Err(unknown_vr(vr)),
         })
-    }
-
-    /// The outputs straight from the cached values (one look-up for all of them).
-    #[inline]
-    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
-        for (o, &vr) in out.iter_mut().zip(vrs) {
-            *o = match vr {
-                VR_W => self.values().contact[0],
-                VR_V => self.values().contact[1],
-                VR_MID_W => self.values().midspan[0],
-                VR_MID_V => self.values().midspan[1],
-                VR_MID_A => self.midspan_acceleration(),
-                _ => self.get_real(vr)?,
-            };
-        }
-        Ok(())
     }
 
     #[inline]
