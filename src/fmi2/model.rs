@@ -122,7 +122,7 @@ pub trait Model: Send {
     fn check_real(&self, vr: u32, v: f64) -> Result<()>;
     /// Applies a value already checked by [`Model::check_real`].
     fn set_real(&mut self, vr: u32, v: f64) -> Result<()>;
-    /// [`Model::get_real`] for several variables: one dynamic call per `fmi2GetReal` (the
+    /// [`Model::get_real`] for several variables: one model call per `fmi2GetReal` (the
     /// default is compiled per model, so the per-variable calls inside are static).
     fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         for (o, &vr) in out.iter_mut().zip(vrs) {
@@ -162,7 +162,7 @@ pub trait Model: Send {
     /// `fmi2SetRealInputDerivatives` for one input.
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()>;
     /// [`Model::set_input_derivative`] for several (checked by the instance: inputs, orders 1
-    /// or 2, finite values); one dynamic call per `fmi2SetRealInputDerivatives`.
+    /// or 2, finite values); one model call per `fmi2SetRealInputDerivatives`.
     fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
         for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
             self.set_input_derivative(vr, o, v)?;
