@@ -177,14 +177,22 @@ fn lagrange(i: usize, tau: f64) -> f64 {
     l
 }
 
-/// Number of equal sub-steps of at most `hmax` in a step of length `h` (> 0): ⌈h / hmax⌉, at
-/// least 1; a step that fits needs neither the division nor the rounding call.
+/// Relative slack of [`substeps`]: a step longer than `hmax` by less than this fraction still
+/// counts as one sub-step. Grid steps t(i+1) − t(i) scatter by a few ulps around the nominal step
+/// (1 ms steps at t ≈ 3 s: ~1e-13 relative), and `hmax` is an accuracy heuristic, not a limit:
+/// without the slack a 1 ms macro step against a 1 ms `hmax` became two sub-steps in more than
+/// half of the steps (twice the work, and sub-step lengths that miss the stepper cache).
+pub const SUBSTEP_SLACK: f64 = 1e-9;
+
+/// Number of equal sub-steps of at most `hmax` (within [`SUBSTEP_SLACK`]) in a step of length
+/// `h` (> 0): ⌈h / hmax − slack⌉, at least 1; a step that fits needs neither the division nor
+/// the rounding call.
 #[inline]
 pub fn substeps(h: f64, hmax: f64) -> usize {
-    if h <= hmax {
+    if h <= hmax * (1.0 + SUBSTEP_SLACK) {
         1
     } else {
-        (h / hmax).ceil().max(1.0) as usize
+        (h / hmax - SUBSTEP_SLACK).ceil().max(1.0) as usize
     }
 }
 
@@ -274,6 +282,26 @@ impl StepperCache {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grid_steps_a_few_ulps_over_hmax_are_one_substep() {
+        // Steps of a 1 ms grid over 3 s, as the master computes them (differences of grid
+        // times): some are above 1e-3 by a few ulps.
+        let grid = crate::solvers::Grid::new(0.0, 3.0, 1e-3).unwrap();
+        let over = (0..3000)
+            .map(|i| grid.t(i + 1) - grid.t(i))
+            .filter(|&h| h > 1e-3)
+            .count();
+        assert!(over > 0, "the test needs steps just above 1 ms");
+        for i in 0..3000 {
+            assert_eq!(substeps(grid.t(i + 1) - grid.t(i), 1e-3), 1, "step {i}");
+        }
+        assert_eq!(substeps(1e-3, 1e-3), 1);
+        assert_eq!(substeps(1.001e-3, 1e-3), 2);
+        assert_eq!(substeps(2e-3 * (1.0 + 1e-12), 1e-3), 2);
+        assert_eq!(substeps(2.0001e-3, 1e-3), 3);
+        assert_eq!(substeps(0.25e-3, 1e-3), 1);
+    }
 
     fn forced_check(osc: Oscillator, h: f64, steps: usize) {
         // Forcing f(t) = cos(t): compare with an RK4 reference of tiny step.
