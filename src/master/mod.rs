@@ -295,6 +295,110 @@ struct Conn {
 /// History depth (p + 1 for p = 2).
 const HIST: usize = 3;
 
+/// The exchange plan of a zero-order hold compiled into one flat buffer: every value that a plan
+/// call reads or sets has a fixed place in `buf`, an input set is a copy from its source's place,
+/// and every recorded column has a place too. Built when each component steps from the values
+/// the exchange has just set (Jacobi, or Gauss–Seidel without interpolated inputs, order 0, a
+/// plan, no output derivatives): a macro step is then the steps, the plan's calls and one copy
+/// per recorded column, with the same calls in the same order as the general path, so the
+/// results are bit-identical (test `the_flat_hold_plan_is_bit_identical_to_the_general_path`).
+#[derive(Debug)]
+struct HoldPlan {
+    buf: Vec<f64>,
+    /// Value references, in the places of `buf`.
+    vrs: Vec<u32>,
+    calls: Vec<HoldCall>,
+    /// (from, to) places: set calls' inputs from their sources' outputs.
+    copies: Vec<(usize, usize)>,
+    /// (column, place) of each recorded column.
+    rec: Vec<(usize, usize)>,
+}
+
+/// One call of a [`HoldPlan`]: `fmi2SetReal` or `fmi2GetReal` of `buf[lo..hi]` on `comp`, after
+/// the copies `copies[copy_lo..copy_hi]` (set calls).
+#[derive(Clone, Copy, Debug)]
+struct HoldCall {
+    comp: usize,
+    set: bool,
+    lo: usize,
+    hi: usize,
+    copy_lo: usize,
+    copy_hi: usize,
+}
+
+impl HoldPlan {
+    /// Compiles `plan` (then the recording reads of `rec_read`) with the recorded columns of
+    /// `rec_map`.
+    fn new(
+        plan: &[Action],
+        ports: &[Ports],
+        rec_map: &[(RecSrc, usize)],
+        rec_read: &[usize],
+    ) -> Self {
+        let mut hp = HoldPlan {
+            buf: Vec::new(),
+            vrs: Vec::new(),
+            calls: Vec::new(),
+            copies: Vec::new(),
+            rec: Vec::new(),
+        };
+        // Place of each component's output slot (read by a get call of the plan).
+        let mut out_at: Vec<Vec<usize>> = ports
+            .iter()
+            .map(|p| vec![usize::MAX; p.out_vrs.len()])
+            .collect();
+        let mut action_at = Vec::with_capacity(plan.len());
+        for a in plan {
+            let lo = hp.vrs.len();
+            hp.vrs.extend_from_slice(&a.vrs);
+            let copy_lo = hp.copies.len();
+            if a.set {
+                for (k, &(src, slot)) in a.srcs.iter().enumerate() {
+                    hp.copies.push((out_at[src][slot], lo + k));
+                }
+            } else {
+                for (k, &slot) in a.slots.iter().enumerate() {
+                    out_at[a.comp][slot] = lo + k;
+                }
+            }
+            hp.calls.push(HoldCall {
+                comp: a.comp,
+                set: a.set,
+                lo,
+                hi: hp.vrs.len(),
+                copy_lo,
+                copy_hi: hp.copies.len(),
+            });
+            action_at.push(lo);
+        }
+        let mut own_at = vec![0; ports.len()];
+        for &c in rec_read {
+            let lo = hp.vrs.len();
+            hp.vrs.extend_from_slice(&ports[c].rec_vrs);
+            own_at[c] = lo;
+            hp.calls.push(HoldCall {
+                comp: c,
+                set: false,
+                lo,
+                hi: hp.vrs.len(),
+                copy_lo: 0,
+                copy_hi: 0,
+            });
+        }
+        for &(src, col) in rec_map {
+            let at = match src {
+                RecSrc::Out(c, slot) => out_at[c][slot],
+                RecSrc::Plan(ai, k) => action_at[ai] + k,
+                RecSrc::Own(c, k) => own_at[c] + k,
+            };
+            hp.rec.push((col, at));
+        }
+        hp.buf = vec![0.0; hp.vrs.len()];
+        debug_assert!(hp.copies.iter().all(|&(f, _)| f != usize::MAX));
+        hp
+    }
+}
+
 /// The master over slaves `S`.
 pub struct Master<S: CoSimSlave> {
     slaves: Vec<S>,
@@ -305,6 +409,9 @@ pub struct Master<S: CoSimSlave> {
     /// Exchange plan from the outputs' dependencies (None: a feedthrough loop or unknown
     /// dependencies that no order resolves; then `sweeps` passes are used).
     plan: Option<Vec<Action>>,
+    /// The plan compiled for a zero-order hold (see [`HoldPlan`]); when present, it alone
+    /// carries the exchange and the recording.
+    hold: Option<HoldPlan>,
     /// Communication points and, for each, its output-grid row (usize::MAX if none) and whether it is
     /// a restart point.
     points: Vec<f64>,
@@ -575,6 +682,12 @@ impl<S: CoSimSlave> Master<S> {
         }
         let n_cols = records.len();
         let nconn = conns.len();
+        let direct_hold =
+            p == 0 && (opts.algorithm == Algorithm::Jacobi || ports.iter().all(|p| !p.has_interp));
+        let hold = match &plan {
+            Some(plan) if direct_hold => Some(HoldPlan::new(plan, &ports, &rec_map, &rec_read)),
+            _ => None,
+        };
         Ok(Master {
             slaves,
             ports,
@@ -582,6 +695,7 @@ impl<S: CoSimSlave> Master<S> {
             opts,
             order,
             plan,
+            hold,
             points,
             point_row,
             point_restart,
@@ -686,6 +800,33 @@ impl<S: CoSimSlave> Master<S> {
                     self.ports[c].out_vals[slot] = a.vals[k];
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// The exchange of a [`HoldPlan`], then the recorded row `row` (usize::MAX: none).
+    fn hold_exchange(&mut self, row: usize) -> Result<()> {
+        let Some(hp) = self.hold.as_mut() else {
+            return Ok(());
+        };
+        for call in &hp.calls {
+            let slave = &mut self.slaves[call.comp];
+            let vrs = &hp.vrs[call.lo..call.hi];
+            if call.set {
+                for &(from, to) in &hp.copies[call.copy_lo..call.copy_hi] {
+                    hp.buf[to] = hp.buf[from];
+                }
+                slave.set_real(vrs, &hp.buf[call.lo..call.hi])?;
+            } else {
+                slave.get_real(vrs, &mut hp.buf[call.lo..call.hi])?;
+            }
+        }
+        if row != usize::MAX {
+            let dst = &mut self.rows[row * self.n_cols..(row + 1) * self.n_cols];
+            for &(col, at) in &hp.rec {
+                dst[col] = hp.buf[at];
+            }
+            self.rows_done = row + 1;
         }
         Ok(())
     }
@@ -859,6 +1000,11 @@ impl<S: CoSimSlave> Master<S> {
         if self.next > 0 || self.hist_len > 0 {
             return Ok(());
         }
+        if self.hold.is_some() {
+            self.hold_exchange(self.point_row[0])?;
+            self.hist_len = 1;
+            return Ok(());
+        }
         // No output has been read yet: without a plan, enough passes for any feedthrough chain
         // through every component.
         self.exchange(self.opts.sweeps + self.slaves.len())?;
@@ -879,6 +1025,15 @@ impl<S: CoSimSlave> Master<S> {
         }
         let t = self.points[self.next];
         let tn = self.points[self.next + 1];
+        if self.hold.is_some() {
+            for &c in &self.order {
+                self.slaves[c].do_step(t, tn - t)?;
+            }
+            self.next += 1;
+            let row = self.point_row[self.next];
+            self.hold_exchange(row)?;
+            return Ok(self.next + 1 < self.points.len());
+        }
         let ends_at_restart = self.point_restart[self.next + 1];
         match self.opts.algorithm {
             Algorithm::Jacobi => {

@@ -196,3 +196,57 @@ fn restart_times_add_a_communication_point_just_after_the_event() {
     assert_eq!(m.rows().len(), grid.n + 1);
     assert_eq!(m.slaves()[0].steps, 12);
 }
+
+#[test]
+fn the_flat_hold_plan_is_bit_identical_to_the_general_path() {
+    // Jacobi, zero-order hold, with a plan: the compiled HoldPlan carries the run. The general
+    // path (plan actions, history, recording map) must give the same bits, for both stepping
+    // orders, with a restart point, recording exchanged outputs (a.x, b.f) and one that is not
+    // exchanged (b.x).
+    let rec = vec![
+        (0, "x".to_string()),
+        (1, "x".to_string()),
+        (1, "f".to_string()),
+    ];
+    for order in [vec![0, 1], vec![1, 0]] {
+        let opts = MasterOptions {
+            algorithm: Algorithm::Jacobi,
+            order: order.clone(),
+            restart_times: vec![0.333],
+            ..Default::default()
+        };
+        let make = || {
+            let (a, b) = TwoMass::default().slaves(1e-3);
+            let grid = Grid::new(0.0, 1.0, 0.01).unwrap();
+            Master::new(vec![a, b], &links(), &rec, grid, opts.clone()).unwrap()
+        };
+        let mut fast = make();
+        assert!(fast.hold.is_some(), "{order:?}: the hold plan is built");
+        let mut general = make();
+        general.hold = None;
+        fast.run().unwrap();
+        general.run().unwrap();
+        assert_eq!(
+            fast.rows().len(),
+            3 * 101,
+            "{order:?}: the grid rows (not the restart point)"
+        );
+        assert_eq!(
+            fast.n_steps(),
+            101,
+            "{order:?}: 100 grid steps + 1 at the restart"
+        );
+        let bits = |m: &Master<MockSlave>| m.rows().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fast), bits(&general), "{order:?}");
+        assert!(fast.rows().iter().any(|&v| v != 0.0));
+    }
+    // Orders > 0 and Gauss–Seidel interpolation keep the general path.
+    for (algorithm, extrapolation) in [(Algorithm::Jacobi, 1), (Algorithm::GaussSeidel, 0)] {
+        let opts = MasterOptions {
+            algorithm,
+            extrapolation,
+            ..Default::default()
+        };
+        assert!(build(&links(), opts).unwrap().hold.is_none());
+    }
+}
