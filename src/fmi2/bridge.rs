@@ -6,7 +6,9 @@ use std::cell::{Cell, OnceCell, RefCell};
 use std::f64::consts::PI;
 
 use crate::error::{check_non_negative, check_positive, Error, Result};
-use crate::fmi2::model::{check_order, take, unknown_vr, InputPoly, Model, ModelSnapshot};
+use crate::fmi2::model::{
+    check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot,
+};
 use crate::fmi2::variables::{Table, Variable};
 use crate::physics::fe_modal::MAX_MODAL_ELEMENTS;
 use crate::physics::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
@@ -686,6 +688,25 @@ impl Model for BridgeFmu {
             _ => {
                 let p = self.param_with(vr, v)?;
                 self.with_params(p)?;
+            }
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            match vr {
+                VR_F => self.set_force(v),
+                VR_X => {
+                    self.invalidate();
+                    self.x.set(v)
+                }
+                VR_VX => {
+                    self.invalidate();
+                    self.vx.set(v)
+                }
+                _ => return Err(not_input(vr)),
             }
         }
         Ok(())

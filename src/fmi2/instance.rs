@@ -130,6 +130,10 @@ impl Model for AnyModel {
         each!(self, m => m.set_reals(vrs, vals))
     }
     #[inline]
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        each!(self, m => m.set_inputs(vrs, vals))
+    }
+    #[inline]
     fn get_integer(&self, vr: u32) -> Result<i32> {
         each!(self, m => m.get_integer(vr))
     }
@@ -226,8 +230,9 @@ const ALL_CATEGORIES: u32 = (1 << LOG_CATEGORIES.len()) - 1;
 /// Tag of a live instance.
 pub const INSTANCE_TAG: u64 = 0x5642_4946_4d55_494e;
 
-/// `fmi2GetReal` reads up to this many values through a stack buffer (more through the heap).
-pub const GET_BUFFER: usize = 32;
+/// `fmi2GetReal` reads up to this many values through a stack buffer (more through the heap;
+/// the exchange of a step reads a few values per call, and a small buffer is cheap to clear).
+pub const GET_BUFFER: usize = 8;
 
 /// Relative tolerance on the communication point and the stop time.
 pub const TIME_RTOL: f64 = 1e-9;
@@ -444,6 +449,19 @@ impl Instance {
         }
     }
 
+    /// True when every `vrs` is a Real input and every value is finite (those need no other
+    /// check: an input accepts any finite value in every state where it may be set).
+    #[inline]
+    fn finite_inputs(&self, vrs: &[u32], vals: &[f64]) -> bool {
+        vrs.len() == vals.len()
+            && vrs.iter().zip(vals).all(|(&vr, v)| {
+                v.is_finite()
+                    && self.vars.get(vr).is_some_and(|var| {
+                        var.ty == VarType::Real && var.causality == Causality::Input
+                    })
+            })
+    }
+
     /// May the variable `vr` of type `ty` be set in the current state?
     #[inline]
     fn check_settable(&self, vr: u32, ty: VarType) -> Result<&'static str> {
@@ -512,17 +530,30 @@ impl Instance {
         fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
     ) -> Result<()> {
         let n = vrs.len().min(out.len());
+        if n > GET_BUFFER {
+            return self.read_checked_heap(&vrs[..n], &mut out[..n], what, fill);
+        }
         let mut stack = [0.0; GET_BUFFER];
-        let mut heap = Vec::new();
-        let buf = if n <= GET_BUFFER {
-            &mut stack[..n]
-        } else {
-            heap.resize(n, 0.0);
-            &mut heap[..]
-        };
+        let buf = &mut stack[..n];
         fill(&self.model, &vrs[..n], buf)?;
         self.refuse_nonfinite(vrs, buf, what)?;
         out[..n].copy_from_slice(buf);
+        Ok(())
+    }
+
+    /// [`Instance::read_checked`] through the heap, for more than [`GET_BUFFER`] values.
+    #[inline(never)]
+    fn read_checked_heap(
+        &mut self,
+        vrs: &[u32],
+        out: &mut [f64],
+        what: &str,
+        fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
+    ) -> Result<()> {
+        let mut buf = vec![0.0; vrs.len()];
+        fill(&self.model, vrs, &mut buf)?;
+        self.refuse_nonfinite(vrs, &buf, what)?;
+        out.copy_from_slice(&buf);
         Ok(())
     }
 
@@ -561,6 +592,10 @@ impl Instance {
     /// Sets Real variables: every value checked first (settable now, finite, physical), then all
     /// applied, so a refused call changes nothing.
     pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        // The exchange of a co-simulation step: finite values of Real inputs between steps.
+        if self.state == State::StepComplete && self.finite_inputs(vrs, vals) {
+            return self.model.set_inputs(vrs, vals);
+        }
         for (&vr, &v) in vrs.iter().zip(vals) {
             let name = self.check_settable(vr, VarType::Real)?;
             if !v.is_finite() {
@@ -754,4 +789,66 @@ pub fn instance_name(s: &str) -> Result<CString> {
         return Err(Error::Fmi("instanceName must not be empty".into()));
     }
     CString::new(s).map_err(|_| Error::Fmi("instanceName contains NUL".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken for finite Real inputs between
+    /// steps) leaves every model in the same state as the checked path (`check_reals` then
+    /// `set_reals`), for each input alone and for all inputs at once, and refuses what is not
+    /// an input.
+    #[test]
+    fn set_inputs_matches_the_checked_set_for_every_input_of_every_model() {
+        for kind in ModelKind::ALL {
+            let inputs: Vec<u32> = kind
+                .table()
+                .vars()
+                .iter()
+                .filter(|v| v.ty == VarType::Real && v.causality == Causality::Input)
+                .map(|v| v.vr)
+                .collect();
+            let mut sets: Vec<Vec<u32>> = inputs.iter().map(|&vr| vec![vr]).collect();
+            sets.push(inputs.clone());
+            for vrs in sets.iter().filter(|s| !s.is_empty()) {
+                let vals: Vec<f64> = (0..vrs.len()).map(|i| 1.5 + 0.25 * i as f64).collect();
+                let mut fast = kind.new_model();
+                let mut checked = kind.new_model();
+                // A step first, so that outputs and caches have been computed once.
+                for m in [&mut fast, &mut checked] {
+                    m.do_step(1e-3).unwrap();
+                    let _ = m.nonfinite_output();
+                }
+                fast.set_inputs(vrs, &vals).unwrap();
+                checked.check_reals(vrs, &vals).map_err(|(_, e)| e).unwrap();
+                checked.set_reals(vrs, &vals).unwrap();
+                let bits = |m: &AnyModel| {
+                    let s = m.snapshot();
+                    (
+                        s.reals.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        s.ints,
+                    )
+                };
+                assert_eq!(bits(&fast), bits(&checked), "{kind:?} {vrs:?}");
+                for v in kind.table().vars().iter().filter(|v| v.ty == VarType::Real) {
+                    let (a, b) = (
+                        fast.get_real(v.vr).unwrap(),
+                        checked.get_real(v.vr).unwrap(),
+                    );
+                    assert_eq!(a.to_bits(), b.to_bits(), "{kind:?} {vrs:?}: {}", v.name);
+                }
+            }
+            let not_input = kind
+                .table()
+                .vars()
+                .iter()
+                .find(|v| v.ty == VarType::Real && v.causality != Causality::Input)
+                .unwrap();
+            assert!(kind
+                .new_model()
+                .set_inputs(&[not_input.vr], &[1.0])
+                .is_err());
+        }
+    }
 }

@@ -145,6 +145,16 @@ pub trait Model: Send {
         }
         Ok(())
     }
+    /// `fmi2SetReal` of Real *inputs* only (the instance has checked that every `vrs` is one and
+    /// every value is finite): an input accepts every finite value, so there is nothing to check.
+    /// The same effect as [`Model::set_reals`] for those; any other variable is an error. The
+    /// default is for a model without inputs.
+    fn set_inputs(&mut self, vrs: &[u32], _vals: &[f64]) -> Result<()> {
+        match vrs.first() {
+            Some(&vr) => Err(not_input(vr)),
+            None => Ok(()),
+        }
+    }
     /// Value of an Integer variable.
     fn get_integer(&self, vr: u32) -> Result<i32> {
         Err(Error::Fmi(format!(
@@ -217,6 +227,12 @@ pub fn check_order(order: i32) -> Result<()> {
 #[cold]
 pub fn unknown_vr(vr: u32) -> Error {
     Error::Fmi(format!("unknown value reference {vr}"))
+}
+
+/// Error for a value reference that is not a Real input of the model.
+#[cold]
+pub fn not_input(vr: u32) -> Error {
+    Error::Fmi(format!("value reference {vr} is not a Real input"))
 }
 
 /// Reads `n` reals from `r` at `*pos` (snapshot unpacking).

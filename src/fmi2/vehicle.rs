@@ -2,7 +2,9 @@
 //! driven by the bridge's contact deflection (`contact.w`, `contact.v`), exact body step.
 
 use crate::error::{check_finite, check_non_negative, check_positive, Error, Result};
-use crate::fmi2::model::{check_order, take, unknown_vr, InputPoly, Model, ModelSnapshot};
+use crate::fmi2::model::{
+    check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot,
+};
 use crate::fmi2::variables::{Table, Variable};
 use crate::physics::{VehicleParams, VehicleStepper};
 
@@ -184,6 +186,18 @@ impl Model for VehicleFmu {
         }
         if matches!(vr, VR_MASS | VR_K | VR_C) {
             self.stepper = VehicleStepper::new(&self.params);
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            match vr {
+                VR_W => self.w.set(v),
+                VR_V => self.v.set(v),
+                _ => return Err(not_input(vr)),
+            }
         }
         Ok(())
     }
