@@ -295,29 +295,32 @@ struct Conn {
 /// History depth (p + 1 for p = 2).
 const HIST: usize = 3;
 
-/// The exchange plan of a zero-order hold compiled into one flat buffer: every value that a plan
-/// call reads or sets has a fixed place in `buf`, an input set is a copy from its source's place,
-/// and every recorded column has a place too. Built when each component steps from the values
-/// the exchange has just set (Jacobi, or Gauss–Seidel without interpolated inputs, order 0, a
-/// plan, no output derivatives): a macro step is then the steps, the plan's calls and one copy
-/// per recorded column, with the same calls in the same order as the general path, so the
-/// results are bit-identical (test `the_flat_hold_plan_is_bit_identical_to_the_general_path`).
+/// The exchange plan compiled into one flat buffer: every value that a plan call reads or sets
+/// has a fixed place in `buf`, an input set is a copy from its source's place, and every
+/// recorded column and every connection's source has a place too. Built when each component
+/// steps from the values the exchange has just set (a plan, and Jacobi or Gauss–Seidel without
+/// interpolated inputs): a macro step is then, per component, the input derivatives (order
+/// p > 0) and the step, then the plan's calls and one copy per recorded column and per
+/// connection's history, with the same calls in the same order as the general path, so the
+/// results are bit-identical (test `the_flat_plan_is_bit_identical_to_the_general_path`).
 #[derive(Debug)]
-struct HoldPlan {
+struct FlatPlan {
     buf: Vec<f64>,
     /// Value references, in the places of `buf`.
     vrs: Vec<u32>,
-    calls: Vec<HoldCall>,
+    calls: Vec<FlatCall>,
     /// (from, to) places: set calls' inputs from their sources' outputs.
     copies: Vec<(usize, usize)>,
     /// (column, place) of each recorded column.
     rec: Vec<(usize, usize)>,
+    /// Place of each connection's source output.
+    conn_at: Vec<usize>,
 }
 
-/// One call of a [`HoldPlan`]: `fmi2SetReal` or `fmi2GetReal` of `buf[lo..hi]` on `comp`, after
+/// One call of a [`FlatPlan`]: `fmi2SetReal` or `fmi2GetReal` of `buf[lo..hi]` on `comp`, after
 /// the copies `copies[copy_lo..copy_hi]` (set calls).
 #[derive(Clone, Copy, Debug)]
-struct HoldCall {
+struct FlatCall {
     comp: usize,
     set: bool,
     lo: usize,
@@ -326,21 +329,23 @@ struct HoldCall {
     copy_hi: usize,
 }
 
-impl HoldPlan {
+impl FlatPlan {
     /// Compiles `plan` (then the recording reads of `rec_read`) with the recorded columns of
-    /// `rec_map`.
+    /// `rec_map` and the sources of `conns`.
     fn new(
         plan: &[Action],
         ports: &[Ports],
+        conns: &[Conn],
         rec_map: &[(RecSrc, usize)],
         rec_read: &[usize],
     ) -> Self {
-        let mut hp = HoldPlan {
+        let mut hp = FlatPlan {
             buf: Vec::new(),
             vrs: Vec::new(),
             calls: Vec::new(),
             copies: Vec::new(),
             rec: Vec::new(),
+            conn_at: Vec::new(),
         };
         // Place of each component's output slot (read by a get call of the plan).
         let mut out_at: Vec<Vec<usize>> = ports
@@ -361,7 +366,7 @@ impl HoldPlan {
                     out_at[a.comp][slot] = lo + k;
                 }
             }
-            hp.calls.push(HoldCall {
+            hp.calls.push(FlatCall {
                 comp: a.comp,
                 set: a.set,
                 lo,
@@ -376,7 +381,7 @@ impl HoldPlan {
             let lo = hp.vrs.len();
             hp.vrs.extend_from_slice(&ports[c].rec_vrs);
             own_at[c] = lo;
-            hp.calls.push(HoldCall {
+            hp.calls.push(FlatCall {
                 comp: c,
                 set: false,
                 lo,
@@ -393,8 +398,10 @@ impl HoldPlan {
             };
             hp.rec.push((col, at));
         }
+        hp.conn_at = conns.iter().map(|c| out_at[c.src][c.src_slot]).collect();
         hp.buf = vec![0.0; hp.vrs.len()];
         debug_assert!(hp.copies.iter().all(|&(f, _)| f != usize::MAX));
+        debug_assert!(hp.conn_at.iter().all(|&f| f != usize::MAX));
         hp
     }
 }
@@ -409,9 +416,9 @@ pub struct Master<S: CoSimSlave> {
     /// Exchange plan from the outputs' dependencies (None: a feedthrough loop or unknown
     /// dependencies that no order resolves; then `sweeps` passes are used).
     plan: Option<Vec<Action>>,
-    /// The plan compiled for a zero-order hold (see [`HoldPlan`]); when present, it alone
-    /// carries the exchange and the recording.
-    hold: Option<HoldPlan>,
+    /// The plan compiled into a flat buffer (see [`FlatPlan`]); when present, it alone carries
+    /// the exchange, the recording and the history.
+    flat: Option<FlatPlan>,
     /// Communication points and, for each, its output-grid row (usize::MAX if none) and whether it is
     /// a restart point.
     points: Vec<f64>,
@@ -682,10 +689,13 @@ impl<S: CoSimSlave> Master<S> {
         }
         let n_cols = records.len();
         let nconn = conns.len();
-        let direct_hold =
-            p == 0 && (opts.algorithm == Algorithm::Jacobi || ports.iter().all(|p| !p.has_interp));
-        let hold = match &plan {
-            Some(plan) if direct_hold => Some(HoldPlan::new(plan, &ports, &rec_map, &rec_read)),
+        // Every component steps from the values the exchange has just set.
+        let from_exchange =
+            opts.algorithm == Algorithm::Jacobi || ports.iter().all(|p| !p.has_interp);
+        let flat = match &plan {
+            Some(plan) if from_exchange => {
+                Some(FlatPlan::new(plan, &ports, &conns, &rec_map, &rec_read))
+            }
             _ => None,
         };
         Ok(Master {
@@ -695,7 +705,7 @@ impl<S: CoSimSlave> Master<S> {
             opts,
             order,
             plan,
-            hold,
+            flat,
             points,
             point_row,
             point_restart,
@@ -804,9 +814,9 @@ impl<S: CoSimSlave> Master<S> {
         Ok(())
     }
 
-    /// The exchange of a [`HoldPlan`], then the recorded row `row` (usize::MAX: none).
-    fn hold_exchange(&mut self, row: usize) -> Result<()> {
-        let Some(hp) = self.hold.as_mut() else {
+    /// The exchange of the [`FlatPlan`], then the recorded row `row` (usize::MAX: none).
+    fn flat_exchange(&mut self, row: usize) -> Result<()> {
+        let Some(hp) = self.flat.as_mut() else {
             return Ok(());
         };
         for call in &hp.calls {
@@ -838,15 +848,26 @@ impl<S: CoSimSlave> Master<S> {
         }
         self.hist_t.copy_within(0..HIST - 1, 1);
         self.hist_t[0] = t;
-        // Order 0 uses the newest value only.
-        let shift = self.opts.extrapolation > 0;
-        for (h, c) in self.hist_y.iter_mut().zip(&self.conns) {
-            if shift {
-                h.copy_within(0..HIST - 1, 1);
-            }
-            h[0] = self.ports[c.src].out_vals[c.src_slot];
-        }
         self.hist_len = (self.hist_len + 1).min(HIST);
+        // Order 0 uses the newest value only, and with the flat plan none at all.
+        let shift = self.opts.extrapolation > 0;
+        match &self.flat {
+            Some(_) if !shift => {}
+            Some(fp) => {
+                for (h, &at) in self.hist_y.iter_mut().zip(&fp.conn_at) {
+                    h.copy_within(0..HIST - 1, 1);
+                    h[0] = fp.buf[at];
+                }
+            }
+            None => {
+                for (h, c) in self.hist_y.iter_mut().zip(&self.conns) {
+                    if shift {
+                        h.copy_within(0..HIST - 1, 1);
+                    }
+                    h[0] = self.ports[c.src].out_vals[c.src_slot];
+                }
+            }
+        }
     }
 
     fn record(&mut self, row: usize) -> Result<()> {
@@ -924,9 +945,57 @@ impl<S: CoSimSlave> Master<S> {
                     d[1] = 2.0 * f012;
                 }
             }
-            d[..m].copy_from_slice(&self.out_der[ci][..m]);
+            // (A loop rather than copy_from_slice: m ≤ 2, and a memcpy call per input cost
+            // more than the copy.)
+            for (dk, &o) in d.iter_mut().zip(&self.out_der[ci]).take(m) {
+                *dk = o;
+            }
         }
         (d, pe)
+    }
+
+    /// Appends the input derivatives of input `slot` of component `c` to its derivative buffers
+    /// (from `n_der` on, advanced); false when there are none (no past values yet).
+    #[inline]
+    fn add_derivatives(
+        &mut self,
+        c: usize,
+        slot: usize,
+        interp: bool,
+        tn: f64,
+        n_der: &mut usize,
+    ) -> bool {
+        let ci = self.ports[c].in_conn[slot];
+        let (d, pe) = self.input_derivatives(ci, interp, tn);
+        let port = &mut self.ports[c];
+        let vr = port.in_vrs[slot];
+        for (k, dk) in d.iter().enumerate().take(pe) {
+            port.der_vrs[*n_der] = vr;
+            port.der_orders[*n_der] = k as i32 + 1;
+            port.der_vals[*n_der] = *dk;
+            *n_der += 1;
+        }
+        pe > 0
+    }
+
+    /// Steps component `c` with the flat plan: the exchange has just set every input to the
+    /// newest exchanged value, so only the derivatives of the input polynomials (p > 0) are sent.
+    fn flat_step_component(&mut self, c: usize, t: f64, tn: f64) -> Result<()> {
+        if self.opts.extrapolation > 0 {
+            let mut n_der = 0;
+            for slot in 0..self.ports[c].in_conn.len() {
+                self.add_derivatives(c, slot, false, tn, &mut n_der);
+            }
+            if n_der > 0 {
+                let port = &self.ports[c];
+                self.slaves[c].set_real_input_derivatives(
+                    &port.der_vrs[..n_der],
+                    &port.der_orders[..n_der],
+                    &port.der_vals[..n_der],
+                )?;
+            }
+        }
+        self.slaves[c].do_step(t, tn - t)
     }
 
     /// Prepares component `c`'s inputs for the step [t, tn] and steps it: the values at t (the last
@@ -953,16 +1022,7 @@ impl<S: CoSimSlave> Master<S> {
                 self.hist_y[ci][0]
             };
             if p > 0 {
-                let (d, pe) = self.input_derivatives(ci, interp, tn);
-                let port = &mut self.ports[c];
-                let vr = port.in_vrs[slot];
-                port.has_der[slot] = pe > 0;
-                for (k, dk) in d.iter().enumerate().take(pe) {
-                    port.der_vrs[n_der] = vr;
-                    port.der_orders[n_der] = k as i32 + 1;
-                    port.der_vals[n_der] = *dk;
-                    n_der += 1;
-                }
+                self.ports[c].has_der[slot] = self.add_derivatives(c, slot, interp, tn, &mut n_der);
             }
         }
         let port = &mut self.ports[c];
@@ -1000,9 +1060,12 @@ impl<S: CoSimSlave> Master<S> {
         if self.next > 0 || self.hist_len > 0 {
             return Ok(());
         }
-        if self.hold.is_some() {
-            self.hold_exchange(self.point_row[0])?;
-            self.hist_len = 1;
+        if self.flat.is_some() {
+            self.flat_exchange(self.point_row[0])?;
+            self.push_history(self.points[0], false);
+            if self.opts.output_derivatives {
+                self.fetch_output_derivatives()?;
+            }
             return Ok(());
         }
         // No output has been read yet: without a plan, enough passes for any feedthrough chain
@@ -1025,16 +1088,19 @@ impl<S: CoSimSlave> Master<S> {
         }
         let t = self.points[self.next];
         let tn = self.points[self.next + 1];
-        if self.hold.is_some() {
-            for &c in &self.order {
-                self.slaves[c].do_step(t, tn - t)?;
+        let ends_at_restart = self.point_restart[self.next + 1];
+        if self.flat.is_some() {
+            for oi in 0..self.order.len() {
+                self.flat_step_component(self.order[oi], t, tn)?;
             }
             self.next += 1;
-            let row = self.point_row[self.next];
-            self.hold_exchange(row)?;
+            self.flat_exchange(self.point_row[self.next])?;
+            self.push_history(tn, ends_at_restart);
+            if self.opts.output_derivatives {
+                self.fetch_output_derivatives()?;
+            }
             return Ok(self.next + 1 < self.points.len());
         }
-        let ends_at_restart = self.point_restart[self.next + 1];
         match self.opts.algorithm {
             Algorithm::Jacobi => {
                 for c in 0..self.slaves.len() {

@@ -198,55 +198,57 @@ fn restart_times_add_a_communication_point_just_after_the_event() {
 }
 
 #[test]
-fn the_flat_hold_plan_is_bit_identical_to_the_general_path() {
-    // Jacobi, zero-order hold, with a plan: the compiled HoldPlan carries the run. The general
-    // path (plan actions, history, recording map) must give the same bits, for both stepping
-    // orders, with a restart point, recording exchanged outputs (a.x, b.f) and one that is not
-    // exchanged (b.x).
+fn the_flat_plan_is_bit_identical_to_the_general_path() {
+    // Jacobi with a plan: the compiled FlatPlan carries the run. The general path (plan actions,
+    // per-port buffers, history from them, recording map) must give the same bits, for every
+    // extrapolation order, with and without output derivatives, for both stepping orders, with
+    // a restart point, recording exchanged outputs (a.x, b.f) and one that is not (b.x).
     let rec = vec![
         (0, "x".to_string()),
         (1, "x".to_string()),
         (1, "f".to_string()),
     ];
-    for order in [vec![0, 1], vec![1, 0]] {
-        let opts = MasterOptions {
-            algorithm: Algorithm::Jacobi,
-            order: order.clone(),
-            restart_times: vec![0.333],
-            ..Default::default()
-        };
-        let make = || {
-            let (a, b) = TwoMass::default().slaves(1e-3);
-            let grid = Grid::new(0.0, 1.0, 0.01).unwrap();
-            Master::new(vec![a, b], &links(), &rec, grid, opts.clone()).unwrap()
-        };
-        let mut fast = make();
-        assert!(fast.hold.is_some(), "{order:?}: the hold plan is built");
-        let mut general = make();
-        general.hold = None;
-        fast.run().unwrap();
-        general.run().unwrap();
-        assert_eq!(
-            fast.rows().len(),
-            3 * 101,
-            "{order:?}: the grid rows (not the restart point)"
-        );
-        assert_eq!(
-            fast.n_steps(),
-            101,
-            "{order:?}: 100 grid steps + 1 at the restart"
-        );
-        let bits = |m: &Master<MockSlave>| m.rows().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&fast), bits(&general), "{order:?}");
-        assert!(fast.rows().iter().any(|&v| v != 0.0));
+    for p in 0..=2 {
+        for output_derivatives in [false, true] {
+            for order in [vec![0, 1], vec![1, 0]] {
+                let what = format!("p = {p}, output derivatives {output_derivatives}, {order:?}");
+                let opts = MasterOptions {
+                    algorithm: Algorithm::Jacobi,
+                    extrapolation: p,
+                    output_derivatives,
+                    order: order.clone(),
+                    restart_times: vec![0.333],
+                    ..Default::default()
+                };
+                let make = || {
+                    let (a, b) = TwoMass::default().slaves(1e-3);
+                    let grid = Grid::new(0.0, 1.0, 0.01).unwrap();
+                    Master::new(vec![a, b], &links(), &rec, grid, opts.clone()).unwrap()
+                };
+                let mut fast = make();
+                assert!(fast.flat.is_some(), "{what}: the flat plan is built");
+                let mut general = make();
+                general.flat = None;
+                fast.run().unwrap();
+                general.run().unwrap();
+                assert_eq!(fast.rows().len(), 3 * 101, "{what}: the grid rows");
+                assert_eq!(
+                    fast.n_steps(),
+                    101,
+                    "{what}: 100 grid steps + 1 at the restart"
+                );
+                let bits = |m: &Master<MockSlave>| {
+                    m.rows().iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+                };
+                assert_eq!(bits(&fast), bits(&general), "{what}");
+                assert!(fast.rows().iter().any(|&v| v != 0.0));
+            }
+        }
     }
-    // Orders > 0 and Gauss–Seidel interpolation keep the general path.
-    for (algorithm, extrapolation) in [(Algorithm::Jacobi, 1), (Algorithm::GaussSeidel, 0)] {
-        let opts = MasterOptions {
-            algorithm,
-            extrapolation,
-            ..Default::default()
-        };
-        assert!(build(&links(), opts).unwrap().hold.is_none());
-    }
+    // Gauss–Seidel with interpolated inputs keeps the general path.
+    let opts = MasterOptions {
+        algorithm: Algorithm::GaussSeidel,
+        ..Default::default()
+    };
+    assert!(build(&links(), opts).unwrap().flat.is_none());
 }
