@@ -234,6 +234,13 @@ pub const INSTANCE_TAG: u64 = 0x5642_4946_4d55_494e;
 /// the exchange of a step reads a few values per call, and a small buffer is cheap to clear).
 pub const GET_BUFFER: usize = 8;
 
+/// The buffer of a read of more than [`GET_BUFFER`] values (out of the common path's code).
+#[cold]
+#[inline(never)]
+fn heap_buffer(n: usize) -> Vec<f64> {
+    vec![0.0; n]
+}
+
 /// Relative tolerance on the communication point and the stop time.
 pub const TIME_RTOL: f64 = 1e-9;
 
@@ -530,30 +537,29 @@ impl Instance {
         fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
     ) -> Result<()> {
         let n = vrs.len().min(out.len());
+        let (vrs, out) = (&vrs[..n], &mut out[..n]);
         if n > GET_BUFFER {
-            return self.read_checked_heap(&vrs[..n], &mut out[..n], what, fill);
+            return self.read_through(&mut heap_buffer(n), vrs, out, what, fill);
         }
         let mut stack = [0.0; GET_BUFFER];
-        let buf = &mut stack[..n];
-        fill(&self.model, &vrs[..n], buf)?;
-        self.refuse_nonfinite(vrs, buf, what)?;
-        out[..n].copy_from_slice(buf);
-        Ok(())
+        self.read_through(&mut stack[..n], vrs, out, what, fill)
     }
 
-    /// [`Instance::read_checked`] through the heap, for more than [`GET_BUFFER`] values.
-    #[inline(never)]
-    fn read_checked_heap(
+    /// Fills `buf` by `fill`, refuses a non-finite value, then copies into `out` (always
+    /// inlined: called for the stack and the heap buffer, it would otherwise stay a call on the
+    /// common path of every fmi2GetReal).
+    #[inline(always)]
+    fn read_through(
         &mut self,
+        buf: &mut [f64],
         vrs: &[u32],
         out: &mut [f64],
         what: &str,
         fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
     ) -> Result<()> {
-        let mut buf = vec![0.0; vrs.len()];
-        fill(&self.model, vrs, &mut buf)?;
-        self.refuse_nonfinite(vrs, &buf, what)?;
-        out.copy_from_slice(&buf);
+        fill(&self.model, vrs, buf)?;
+        self.refuse_nonfinite(vrs, buf, what)?;
+        out.copy_from_slice(buf);
         Ok(())
     }
 
