@@ -862,4 +862,18 @@ fn a_non_finite_output_is_refused_where_it_is_read() {
     assert_eq!(f.state(), State::Error);
     let msg = f.last_message();
     assert!(msg.contains("contact.x is inf"), "{msg}");
+
+    // The same for a read of more values than the stack buffer holds (the heap path).
+    let f = Fmu::new(MOVING_FORCE_GUID);
+    assert_eq!(f.set_real(&[mf::VR_SPEED], &[1e300]), OK);
+    f.init();
+    let (st, ok) = f.get_real(&[mf::VR_F, mf::VR_SPEED].repeat(12));
+    assert_eq!(st, OK);
+    assert!(ok.iter().all(|v| v.is_finite()), "{ok:?}");
+    assert_eq!(f.step(0.0, 1e10), OK);
+    let many: Vec<u32> = [mf::VR_F, mf::VR_SPEED, mf::VR_X].repeat(12);
+    let (st, vals) = f.get_real(&many);
+    assert_eq!(st, ERR);
+    assert!(vals.iter().all(|v| v.is_nan()), "{vals:?}");
+    assert!(f.last_message().contains("contact.x is inf"));
 }
