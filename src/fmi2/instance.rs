@@ -10,7 +10,7 @@ use crate::fmi2::model::{Model, ModelSnapshot};
 use crate::fmi2::moving_force::MovingForceFmu;
 use crate::fmi2::state_machine::{Func, State};
 use crate::fmi2::types::{fmi2Status, Logger};
-use crate::fmi2::variables::{Causality, Table, VarType, Variability, VrIndex};
+use crate::fmi2::variables::{Causality, Table, VarType, Variability, Variable, VrIndex};
 use crate::fmi2::vehicle::VehicleFmu;
 
 /// GUID of the Bridge FMU (in its modelDescription.xml).
@@ -449,42 +449,26 @@ impl Instance {
     }
 
     #[inline]
-    fn var(&self, vr: u32, ty: VarType) -> Result<&'static crate::fmi2::variables::Variable> {
+    fn var(&self, vr: u32, ty: VarType) -> Result<&'static Variable> {
         match self.vars.get(vr) {
             Some(v) if v.ty == ty => Ok(v),
             other => Err(wrong_var(vr, other, ty)),
         }
     }
 
-    /// True when every `vrs` is a Real input and every value is finite (those need no other
-    /// check: an input accepts any finite value in every state where it may be set).
-    #[inline]
-    fn finite_inputs(&self, vrs: &[u32], vals: &[f64]) -> bool {
-        vrs.len() == vals.len()
-            && vrs.iter().zip(vals).all(|(&vr, v)| {
-                v.is_finite()
-                    && self.vars.get(vr).is_some_and(|var| {
-                        var.ty == VarType::Real && var.causality == Causality::Input
-                    })
-            })
-    }
-
     /// May the variable `vr` of type `ty` be set in the current state?
     #[inline]
-    fn check_settable(&self, vr: u32, ty: VarType) -> Result<&'static str> {
+    fn check_settable(&self, vr: u32, ty: VarType) -> Result<&'static Variable> {
         let v = self.var(vr, ty)?;
         // The common case (an input between steps) without the full table below.
         if v.causality == Causality::Input && self.state == State::StepComplete {
-            return Ok(v.name);
+            return Ok(v);
         }
         self.check_settable_slow(v)
     }
 
     #[inline(never)]
-    fn check_settable_slow(
-        &self,
-        v: &'static crate::fmi2::variables::Variable,
-    ) -> Result<&'static str> {
+    fn check_settable_slow(&self, v: &'static Variable) -> Result<&'static Variable> {
         let ok = match (v.causality, v.variability) {
             (Causality::Parameter, Variability::Fixed) => {
                 matches!(self.state, State::Instantiated | State::InitializationMode)
@@ -509,7 +493,7 @@ impl Instance {
             };
             return Err(Error::Fmi(why));
         }
-        Ok(v.name)
+        Ok(v)
     }
 
     /// Values of Real variables, all or nothing. A value that is not finite (an output of a
@@ -598,15 +582,18 @@ impl Instance {
     /// Sets Real variables: every value checked first (settable now, finite, physical), then all
     /// applied, so a refused call changes nothing.
     pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
-        // The exchange of a co-simulation step: finite values of Real inputs between steps.
-        if self.state == State::StepComplete && self.finite_inputs(vrs, vals) {
-            return self.model.set_inputs(vrs, vals);
-        }
+        let mut inputs_only = true;
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let name = self.check_settable(vr, VarType::Real)?;
+            let var = self.check_settable(vr, VarType::Real)?;
             if !v.is_finite() {
-                return Err(Error::param(name, format!("must be finite, got {v}")));
+                return Err(not_finite(var, v));
             }
+            inputs_only &= var.causality == Causality::Input;
+        }
+        // An input accepts every finite value: nothing more to check (the exchange of a
+        // co-simulation step goes straight to the model).
+        if inputs_only {
+            return self.model.set_inputs(vrs, vals);
         }
         if let Err((i, e)) = self.model.check_reals(vrs, vals) {
             let name = self.vars.get(vrs[i]).map_or("?", |v| v.name);
@@ -617,10 +604,10 @@ impl Instance {
 
     pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Result<()> {
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let name = self.check_settable(vr, VarType::Integer)?;
+            let var = self.check_settable(vr, VarType::Integer)?;
             self.model
                 .check_integer(vr, v)
-                .map_err(|e| Error::Fmi(format!("{name}: {e}")))?;
+                .map_err(|e| Error::Fmi(format!("{}: {e}", var.name)))?;
         }
         for (&vr, &v) in vrs.iter().zip(vals) {
             self.model.set_integer(vr, v)?;
@@ -758,7 +745,7 @@ impl Instance {
 
 /// The error for a refused input derivative (not an input, order not 1 or 2, not finite).
 #[cold]
-fn bad_input_derivative(var: &crate::fmi2::variables::Variable, o: i32, v: f64) -> Error {
+fn bad_input_derivative(var: &Variable, o: i32, v: f64) -> Error {
     if var.causality != Causality::Input {
         Error::Fmi(format!(
             "{} is not an input; derivatives can only be set for inputs",
@@ -777,9 +764,15 @@ fn bad_input_derivative(var: &crate::fmi2::variables::Variable, o: i32, v: f64) 
     }
 }
 
+/// The error for a non-finite value given to `fmi2SetReal`.
+#[cold]
+fn not_finite(var: &Variable, v: f64) -> Error {
+    Error::param(var.name, format!("must be finite, got {v}"))
+}
+
 /// The error for a value reference that is unknown or not of type `ty`.
 #[cold]
-fn wrong_var(vr: u32, v: Option<&'static crate::fmi2::variables::Variable>, ty: VarType) -> Error {
+fn wrong_var(vr: u32, v: Option<&'static Variable>, ty: VarType) -> Error {
     match v {
         None => Error::Fmi(format!("unknown value reference {vr}")),
         Some(v) => Error::Fmi(format!(
@@ -801,8 +794,8 @@ pub fn instance_name(s: &str) -> Result<CString> {
 mod tests {
     use super::*;
 
-    /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken for finite Real inputs between
-    /// steps) leaves every model in the same state as the checked path (`check_reals` then
+    /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken when every value, settable and
+    /// finite, is for a Real input) leaves every model in the same state as the checked path (`check_reals` then
     /// `set_reals`), for each input alone and for all inputs at once, and refuses what is not
     /// an input.
     #[test]
