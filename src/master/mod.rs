@@ -339,7 +339,7 @@ impl FlatPlan {
         rec_map: &[(RecSrc, usize)],
         rec_read: &[usize],
     ) -> Self {
-        let mut hp = FlatPlan {
+        let mut fp = FlatPlan {
             buf: Vec::new(),
             vrs: Vec::new(),
             calls: Vec::new(),
@@ -354,38 +354,38 @@ impl FlatPlan {
             .collect();
         let mut action_at = Vec::with_capacity(plan.len());
         for a in plan {
-            let lo = hp.vrs.len();
-            hp.vrs.extend_from_slice(&a.vrs);
-            let copy_lo = hp.copies.len();
+            let lo = fp.vrs.len();
+            fp.vrs.extend_from_slice(&a.vrs);
+            let copy_lo = fp.copies.len();
             if a.set {
                 for (k, &(src, slot)) in a.srcs.iter().enumerate() {
-                    hp.copies.push((out_at[src][slot], lo + k));
+                    fp.copies.push((out_at[src][slot], lo + k));
                 }
             } else {
                 for (k, &slot) in a.slots.iter().enumerate() {
                     out_at[a.comp][slot] = lo + k;
                 }
             }
-            hp.calls.push(FlatCall {
+            fp.calls.push(FlatCall {
                 comp: a.comp,
                 set: a.set,
                 lo,
-                hi: hp.vrs.len(),
+                hi: fp.vrs.len(),
                 copy_lo,
-                copy_hi: hp.copies.len(),
+                copy_hi: fp.copies.len(),
             });
             action_at.push(lo);
         }
         let mut own_at = vec![0; ports.len()];
         for &c in rec_read {
-            let lo = hp.vrs.len();
-            hp.vrs.extend_from_slice(&ports[c].rec_vrs);
+            let lo = fp.vrs.len();
+            fp.vrs.extend_from_slice(&ports[c].rec_vrs);
             own_at[c] = lo;
-            hp.calls.push(FlatCall {
+            fp.calls.push(FlatCall {
                 comp: c,
                 set: false,
                 lo,
-                hi: hp.vrs.len(),
+                hi: fp.vrs.len(),
                 copy_lo: 0,
                 copy_hi: 0,
             });
@@ -396,13 +396,13 @@ impl FlatPlan {
                 RecSrc::Plan(ai, k) => action_at[ai] + k,
                 RecSrc::Own(c, k) => own_at[c] + k,
             };
-            hp.rec.push((col, at));
+            fp.rec.push((col, at));
         }
-        hp.conn_at = conns.iter().map(|c| out_at[c.src][c.src_slot]).collect();
-        hp.buf = vec![0.0; hp.vrs.len()];
-        debug_assert!(hp.copies.iter().all(|&(f, _)| f != usize::MAX));
-        debug_assert!(hp.conn_at.iter().all(|&f| f != usize::MAX));
-        hp
+        fp.conn_at = conns.iter().map(|c| out_at[c.src][c.src_slot]).collect();
+        fp.buf = vec![0.0; fp.vrs.len()];
+        debug_assert!(fp.copies.iter().all(|&(f, _)| f != usize::MAX));
+        debug_assert!(fp.conn_at.iter().all(|&f| f != usize::MAX));
+        fp
     }
 }
 
@@ -755,9 +755,13 @@ impl<S: CoSimSlave> Master<S> {
 
     /// Makes every connected input hold its source's current output and every exchanged output
     /// consistent with the inputs: by the dependency plan (each input set and each output read
-    /// once, in an order that respects direct feedthrough), or by `sweeps` passes over the
+    /// once, in an order that respects direct feedthrough; compiled as the [`FlatPlan`] where
+    /// there is one, which also reads the recorded outputs), or by `sweeps` passes over the
     /// components in `order` (set inputs, read outputs) when there is no plan.
     fn exchange(&mut self, sweeps: usize) -> Result<()> {
+        if self.flat.is_some() {
+            return self.flat_exchange();
+        }
         if let Some(mut plan) = self.plan.take() {
             let r = self.run_plan(&mut plan);
             self.plan = Some(plan);
@@ -814,29 +818,22 @@ impl<S: CoSimSlave> Master<S> {
         Ok(())
     }
 
-    /// The exchange of the [`FlatPlan`], then the recorded row `row` (usize::MAX: none).
-    fn flat_exchange(&mut self, row: usize) -> Result<()> {
-        let Some(hp) = self.flat.as_mut() else {
+    /// The exchange of the [`FlatPlan`] (with the reads of the recorded outputs).
+    fn flat_exchange(&mut self) -> Result<()> {
+        let Some(fp) = self.flat.as_mut() else {
             return Ok(());
         };
-        for call in &hp.calls {
+        for call in &fp.calls {
             let slave = &mut self.slaves[call.comp];
-            let vrs = &hp.vrs[call.lo..call.hi];
+            let vrs = &fp.vrs[call.lo..call.hi];
             if call.set {
-                for &(from, to) in &hp.copies[call.copy_lo..call.copy_hi] {
-                    hp.buf[to] = hp.buf[from];
+                for &(from, to) in &fp.copies[call.copy_lo..call.copy_hi] {
+                    fp.buf[to] = fp.buf[from];
                 }
-                slave.set_real(vrs, &hp.buf[call.lo..call.hi])?;
+                slave.set_real(vrs, &fp.buf[call.lo..call.hi])?;
             } else {
-                slave.get_real(vrs, &mut hp.buf[call.lo..call.hi])?;
+                slave.get_real(vrs, &mut fp.buf[call.lo..call.hi])?;
             }
-        }
-        if row != usize::MAX {
-            let dst = &mut self.rows[row * self.n_cols..(row + 1) * self.n_cols];
-            for &(col, at) in &hp.rec {
-                dst[col] = hp.buf[at];
-            }
-            self.rows_done = row + 1;
         }
         Ok(())
     }
@@ -871,6 +868,15 @@ impl<S: CoSimSlave> Master<S> {
     }
 
     fn record(&mut self, row: usize) -> Result<()> {
+        if let Some(fp) = &self.flat {
+            // The flat exchange has read every recorded output.
+            let dst = &mut self.rows[row * self.n_cols..(row + 1) * self.n_cols];
+            for &(col, at) in &fp.rec {
+                dst[col] = fp.buf[at];
+            }
+            self.rows_done = row + 1;
+            return Ok(());
+        }
         for &c in &self.rec_read {
             let port = &mut self.ports[c];
             self.slaves[c].get_real(&port.rec_vrs, &mut port.rec_vals)?;
@@ -1060,14 +1066,6 @@ impl<S: CoSimSlave> Master<S> {
         if self.next > 0 || self.hist_len > 0 {
             return Ok(());
         }
-        if self.flat.is_some() {
-            self.flat_exchange(self.point_row[0])?;
-            self.push_history(self.points[0], false);
-            if self.opts.output_derivatives {
-                self.fetch_output_derivatives()?;
-            }
-            return Ok(());
-        }
         // No output has been read yet: without a plan, enough passes for any feedthrough chain
         // through every component.
         self.exchange(self.opts.sweeps + self.slaves.len())?;
@@ -1089,19 +1087,12 @@ impl<S: CoSimSlave> Master<S> {
         let t = self.points[self.next];
         let tn = self.points[self.next + 1];
         let ends_at_restart = self.point_restart[self.next + 1];
-        if self.flat.is_some() {
-            for oi in 0..self.order.len() {
-                self.flat_step_component(self.order[oi], t, tn)?;
-            }
-            self.next += 1;
-            self.flat_exchange(self.point_row[self.next])?;
-            self.push_history(tn, ends_at_restart);
-            if self.opts.output_derivatives {
-                self.fetch_output_derivatives()?;
-            }
-            return Ok(self.next + 1 < self.points.len());
-        }
         match self.opts.algorithm {
+            _ if self.flat.is_some() => {
+                for oi in 0..self.order.len() {
+                    self.flat_step_component(self.order[oi], t, tn)?;
+                }
+            }
             Algorithm::Jacobi => {
                 for c in 0..self.slaves.len() {
                     self.step_component(c, t, tn, true)?;
