@@ -696,18 +696,10 @@ impl Model for BridgeFmu {
     #[inline]
     fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
         for (&vr, &v) in vrs.iter().zip(vals) {
-            match vr {
-                VR_F => self.set_force(v),
-                VR_X => {
-                    self.invalidate();
-                    self.x.set(v)
-                }
-                VR_VX => {
-                    self.invalidate();
-                    self.vx.set(v)
-                }
-                _ => return Err(not_input(vr)),
+            if !matches!(vr, VR_F | VR_X | VR_VX) {
+                return Err(not_input(vr));
             }
+            self.set_real(vr, v)?;
         }
         Ok(())
     }
