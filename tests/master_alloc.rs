@@ -1,15 +1,32 @@
 //! The master's stepping loop does not allocate: a counting global allocator around
 //! `Master::step` (in-process mock slaves, Jacobi and Gauss–Seidel, extrapolation 0..2, restarts).
+//!
+//! The counter is per thread: the test harness's other threads (and anything else the process
+//! runs) allocate whenever they like, and only the allocations of the thread that steps the master
+//! count. A process-wide counter made this test fail at random on a busy machine.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // `const` initialisation: no lazy allocation of the slot itself inside the allocator.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: during thread teardown the slot may be gone; such allocations are not ours.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocations() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: forwarded unchanged.
         unsafe { System.alloc(l) }
     }
@@ -18,7 +35,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: forwarded unchanged.
         unsafe { System.realloc(p, l, n) }
     }
@@ -30,6 +47,13 @@ static GLOBAL: Counting = Counting;
 use vbi_cosim::master::mock::TwoMass;
 use vbi_cosim::master::{Algorithm, Link, Master, MasterOptions};
 use vbi_cosim::solvers::Grid;
+
+#[test]
+fn the_counter_sees_this_threads_allocations() {
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert_eq!(allocations(), before + 1, "{}", v.len());
+}
 
 #[test]
 fn stepping_does_not_allocate() {
@@ -55,12 +79,12 @@ fn stepping_does_not_allocate() {
             let rec = vec![(0, "x".to_string()), (1, "f".to_string())];
             let mut m = Master::new(vec![a, b], &links, &rec, grid, opts).unwrap();
             m.start().unwrap();
-            let before = ALLOCS.load(Ordering::Relaxed);
+            let before = allocations();
             let mut steps = 0;
             while m.step().unwrap() {
                 steps += 1;
             }
-            let after = ALLOCS.load(Ordering::Relaxed);
+            let after = allocations();
             assert!(steps >= 1000, "{steps}");
             assert_eq!(
                 after - before,
