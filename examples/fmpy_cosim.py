@@ -3,7 +3,7 @@
 
 A plain co-simulation master in Python: Jacobi or Gauss-Seidel, input extrapolation of order
 0, 1 or 2 (sent as fmi2SetRealInputDerivatives), macro step H. It follows the same steps as the
-Rust master of `vbi cosim` (see src/master/mod.rs), so both give the same numbers to round-off:
+Rust master of `vbi cosim` (see crates/vbi-master/src/master/mod.rs), so both give the same numbers to round-off:
 
   * communication points: the uniform grid 0 .. t_end (t_end = time on the span + 2 s by
     default), plus a point 1e-9 s after the exit from the span, where the contact velocity jumps

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 
 use crate::cosim::{macro_grid, run_system};
 use crate::error::{Error, Result};
-use crate::master::system::SystemSpec;
 use crate::master::{Algorithm, MasterOptions};
 use crate::physics::FeOptions;
 use crate::plot::{time_histories, Panel, Series};
@@ -41,7 +40,7 @@ pub const COSIM_SCHEMES: [(Algorithm, usize); 2] =
 
 /// Co-simulations of the Bridge and Vehicle FMUs for one speed (macro step = `opts.dt`).
 pub fn cosim_solutions(sc: &Scenario, opts: &DemoOptions) -> Result<Vec<Solution>> {
-    let spec = SystemSpec::bridge_vehicle(sc, VehicleKind::Oscillator, &opts.fmu_dir, None);
+    let spec = crate::systems::bridge_vehicle(sc, VehicleKind::Oscillator, &opts.fmu_dir, None);
     let grid = macro_grid(sc, opts.dt, None)?;
     let mut out = Vec::new();
     for (algorithm, p) in COSIM_SCHEMES {

@@ -4,7 +4,6 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use crate::error::{Error, Result};
 use crate::fmi2::variables::Causality;
@@ -12,67 +11,55 @@ use crate::fmi2::xml::{escape, model_description, model_summary};
 use crate::fmi2::ModelKind;
 
 /// File name of the cdylib on Linux.
-pub const CDYLIB_NAME: &str = "libvbi_cosim.so";
+pub const CDYLIB_NAME: &str = "libvbi_fmu.so";
 
-/// Finds `libvbi_cosim.so`: next to the running executable, in its `deps/` or its parent folder
-/// (the newest of those; works for `target/release/vbi` and for test executables in
-/// `target/release/deps`); when absent, builds it
-/// with `cargo build --release --lib` in the source tree this binary was built from, if it exists.
+/// Environment variable that names the FMU library explicitly (a path to `libvbi_fmu.so`).
+pub const FMU_LIB_ENV: &str = "VBI_FMU_LIB";
+
+/// Finds the FMU library `libvbi_fmu.so`, the binary that every FMU of vbi-cosim carries:
+/// the file named by `VBI_FMU_LIB` if set; else next to the running executable, in its `deps/`
+/// or in its parent folder (the newest of those: `target/release/vbi` after `cargo build` or
+/// `cargo run`, and test executables in `target/release/deps`). It never builds anything: when
+/// the library is missing, the error says how to get it.
 pub fn find_cdylib() -> Result<PathBuf> {
-    let exe = std::env::current_exe().map_err(|e| Error::io("locate the running executable", e))?;
-    let mut tried = Vec::new();
-    if let Some(dir) = exe.parent() {
-        // target/release/vbi: the library is beside it (and, fresher after a `cargo test`, in
-        // deps/); target/release/deps/<test>: beside it or one folder up. Take the newest.
-        let mut found: Vec<(std::time::SystemTime, PathBuf)> = Vec::new();
-        for d in [
-            Some(dir.to_path_buf()),
-            Some(dir.join("deps")),
-            dir.parent().map(Path::to_path_buf),
-        ]
-        .into_iter()
-        .flatten()
-        {
-            let p = d.join(CDYLIB_NAME);
-            match std::fs::metadata(&p).and_then(|m| m.modified()) {
-                Ok(t) if p.is_file() => found.push((t, p)),
-                _ => tried.push(p),
-            }
-        }
-        if let Some((_, p)) = found.into_iter().max_by_key(|(t, _)| *t) {
-            return Ok(p);
-        }
-    }
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if manifest.join("Cargo.toml").is_file() {
-        let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-            .args(["build", "--release", "--lib"])
-            .current_dir(manifest)
-            .status()
-            .map_err(|e| Error::io("run `cargo build --release --lib`", e))?;
-        if !status.success() {
-            return Err(Error::Msg(format!(
-                "`cargo build --release --lib` in {} failed ({status})",
-                manifest.display()
-            )));
-        }
-        let target = std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| manifest.join("target"));
-        let p = target.join("release").join(CDYLIB_NAME);
+    if let Some(p) = std::env::var_os(FMU_LIB_ENV) {
+        let p = PathBuf::from(p);
         if p.is_file() {
             return Ok(p);
         }
-        tried.push(p);
+        return Err(Error::param(
+            FMU_LIB_ENV,
+            format!("{} is not a file", p.display()),
+        ));
     }
-    Err(Error::Msg(format!(
-        "cannot find {CDYLIB_NAME} (looked at {}); run `cargo build --release` first",
-        tried
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    )))
+    let exe = std::env::current_exe().map_err(|e| Error::io("locate the running executable", e))?;
+    let dir = exe.parent().unwrap_or(Path::new("."));
+    let places = [
+        Some(dir.to_path_buf()),
+        Some(dir.join("deps")),
+        dir.parent().map(Path::to_path_buf),
+    ];
+    let candidates: Vec<PathBuf> = places
+        .into_iter()
+        .flatten()
+        .map(|d| d.join(CDYLIB_NAME))
+        .collect();
+    let newest = candidates
+        .iter()
+        .filter_map(|p| {
+            let t = std::fs::metadata(p).and_then(|m| m.modified()).ok()?;
+            p.is_file().then_some((t, p))
+        })
+        .max_by_key(|(t, _)| *t);
+    match newest {
+        Some((_, p)) => Ok(p.clone()),
+        None => Err(Error::Msg(format!(
+            "cannot find the FMU library {CDYLIB_NAME} (looked in {}); build it with \
+             `cargo build --release -p vbi-fmu` and copy target/release/{CDYLIB_NAME} next to this \
+             binary, or set {FMU_LIB_ENV} to its path",
+            dir.display()
+        ))),
+    }
 }
 
 /// The equations of each model, as HTML.

@@ -18,16 +18,18 @@
 pub mod cli;
 pub mod cosim;
 pub mod demo;
-pub mod error;
-pub mod fmi2;
 pub mod fmu_build;
-pub mod importer;
-pub mod master;
-pub mod physics;
 pub mod plot;
 pub mod scenario;
 pub mod simulate;
-pub mod solvers;
 pub mod study;
+pub mod systems;
 
-pub use error::{Error, Result};
+// The member crates, under the names the application (and its tests) use for them.
+pub use vbi_core as error;
+pub use vbi_fmu as fmi2;
+pub use vbi_master::{importer, master};
+pub use vbi_physics as physics;
+pub use vbi_solvers as solvers;
+
+pub use vbi_core::{Error, Result};

@@ -5,7 +5,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_non_negative, check_positive, Error, Result};
-use crate::physics::{BridgeParams, Motion, VehicleParams};
+use crate::physics::{
+    BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, LoadModel, ModalBridge,
+    Motion, VehicleParams,
+};
 
 /// The seed's three speeds (km/h).
 pub const SEED_SPEEDS_KMH: [f64; 3] = [5.0, 60.0, 160.0];
@@ -96,6 +99,34 @@ impl Scenario {
             speed: self.speed(),
             x0: self.x0,
         }
+    }
+
+    /// What crosses the bridge: the sprung mass (`force = false`) or the moving force.
+    pub fn load_model(&self, force: bool) -> LoadModel {
+        if force {
+            LoadModel::Force {
+                p: self.force_amplitude(),
+            }
+        } else {
+            LoadModel::Oscillator {
+                vehicle: self.vehicle.clone(),
+                g: self.g,
+            }
+        }
+    }
+
+    /// The monolithic system of this case on the modal bridge (seed eq. 6 for N modes).
+    pub fn coupled_system(&self, force: bool) -> Result<CoupledSystem> {
+        self.validate()?;
+        let bridge = ModalBridge::new(self.bridge.clone())?;
+        CoupledSystem::new(bridge, self.load_model(force), self.motion())
+    }
+
+    /// The monolithic system of this case on the FE bridge of `opts`.
+    pub fn fe_coupled_system(&self, force: bool, opts: &FeOptions) -> Result<FeCoupledSystem> {
+        self.validate()?;
+        let beam = FeBeam::new(&self.bridge, opts)?;
+        FeCoupledSystem::new(beam, self.load_model(force), self.motion())
     }
 
     /// Moving force amplitude (P, default M g).

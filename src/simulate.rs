@@ -198,8 +198,8 @@ pub fn simulate(
     let t_end = opts.t_end.unwrap_or_else(|| sc.default_t_end());
     let grid = Grid::new(0.0, t_end, opts.dt)?;
     let ts = match &opts.bridge {
-        BridgeKind::Modal => run(CoupledSystem::from_scenario(sc, force)?, &grid, opts)?,
-        BridgeKind::Fe(fe) => run_fe(FeCoupledSystem::from_scenario(sc, force, fe)?, &grid, opts)?,
+        BridgeKind::Modal => run(sc.coupled_system(force)?, &grid, opts)?,
+        BridgeKind::Fe(fe) => run_fe(sc.fe_coupled_system(force, fe)?, &grid, opts)?,
     };
     let summary = Summary::of(&ts, sc, kind);
     Ok((ts, summary))

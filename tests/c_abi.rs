@@ -1,5 +1,5 @@
 //! A C program compiled against `include/vbi_cosim.h` with the system C compiler loads the built
-//! `libvbi_cosim.so` with dlopen, refuses a wrong GUID, and drives the Bridge under a moving force;
+//! `libvbi_fmu.so` with dlopen, refuses a wrong GUID, and drives the Bridge under a moving force;
 //! its midspan deflection matches Frýba's closed form (modal bridge) or the FE model in its
 //! eigenmodes (`n_elements` = 60).
 

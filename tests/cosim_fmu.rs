@@ -35,7 +35,7 @@ fn cosim(spec: &SystemSpec, sc: &Scenario, alg: Algorithm, p: usize, h: f64) -> 
 
 /// Relative errors (whole run, vehicle on the span) against the monolithic RK45 solution.
 fn errors(sc: &Scenario, alg: Algorithm, p: usize, h: f64) -> (f64, f64) {
-    let spec = SystemSpec::bridge_vehicle(sc, VehicleKind::Oscillator, fmus(), None);
+    let spec = vbi_cosim::systems::bridge_vehicle(sc, VehicleKind::Oscillator, fmus(), None);
     let res = cosim(&spec, sc, alg, p, h);
     let r = reference(sc, VehicleKind::Oscillator, &res.grid).unwrap();
     let on = (0.0, sc.exit_time().unwrap());
@@ -91,7 +91,8 @@ fn observed_orders_are_1_2_3_for_extrapolation_0_1_2() {
 fn the_exit_kink_spoils_the_order_without_a_restart() {
     let sc = Scenario::default();
     let run = |h: f64| {
-        let mut spec = SystemSpec::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
+        let mut spec =
+            vbi_cosim::systems::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
         spec.restart_times.clear();
         let res = cosim(&spec, &sc, Algorithm::Jacobi, 2, h);
         let r = reference(&sc, VehicleKind::Oscillator, &res.grid).unwrap();
@@ -110,9 +111,10 @@ fn a_third_party_vehicle_fmu_gives_our_answer_within_its_integration_error() {
         speed_kmh: 60.0,
         ..Default::default()
     };
-    let ours = SystemSpec::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
+    let ours = vbi_cosim::systems::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
     let theirs = |h_int: f64| {
-        let mut s = SystemSpec::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), Some(&sm));
+        let mut s =
+            vbi_cosim::systems::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), Some(&sm));
         s.components[1].parameters.insert("h_int".into(), h_int);
         s
     };
@@ -153,7 +155,7 @@ fn a_third_party_vehicle_fmu_gives_our_answer_within_its_integration_error() {
 #[test]
 fn the_step_size_study_reports_orders_1_2_3_and_writes_csv_and_svg() {
     let sc = Scenario::default();
-    let spec = SystemSpec::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
+    let spec = vbi_cosim::systems::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
     let schemes: Vec<(Algorithm, usize)> = [Algorithm::Jacobi, Algorithm::GaussSeidel]
         .iter()
         .flat_map(|&a| (0..=2).map(move |p| (a, p)))
@@ -200,7 +202,7 @@ fn the_step_size_study_reports_orders_1_2_3_and_writes_csv_and_svg() {
 #[test]
 fn output_derivatives_keep_the_orders() {
     let sc = Scenario::default();
-    let spec = SystemSpec::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
+    let spec = vbi_cosim::systems::bridge_vehicle(&sc, VehicleKind::Oscillator, fmus(), None);
     for (alg, p) in [(Algorithm::Jacobi, 2), (Algorithm::GaussSeidel, 1)] {
         let e: Vec<f64> = [0.004, 0.002]
             .iter()

@@ -2,7 +2,7 @@
 //! agreement, Newmark's observed order, and element refinement.
 
 use vbi_cosim::physics::closed_form::fryba_deflection;
-use vbi_cosim::physics::{FeDamping, FeOptions};
+use vbi_cosim::physics::{BridgeParams, FeDamping, FeModalStepper, FeModes, FeOptions, PointLoad};
 use vbi_cosim::scenario::Scenario;
 use vbi_cosim::simulate::{simulate, BridgeKind, Method, SimOptions, TimeSeries, VehicleKind};
 
@@ -153,7 +153,6 @@ fn newmark_on_the_seed_damped_fe_bridge_is_second_order_in_the_first_mode() {
     // practical steps (ω_max h ≫ 1), outside Newmark's asymptotic range, so w_mid shows orders
     // between 1 and 2 (the modal bridge with 9 modes behaves alike). The first mode's coordinate
     // q_1 = φ_1ᵀ M w carries the response; it shows order 2.
-    use vbi_cosim::physics::FeCoupledSystem;
     use vbi_cosim::solvers::{newmark as nm, Grid};
     let sc = seed(160.0, 1);
     let opts = FeOptions {
@@ -161,7 +160,7 @@ fn newmark_on_the_seed_damped_fe_bridge_is_second_order_in_the_first_mode() {
         ..Default::default()
     };
     for force in [false, true] {
-        let sys = FeCoupledSystem::from_scenario(&sc, force, &opts).unwrap();
+        let sys = sc.fe_coupled_system(force, &opts).unwrap();
         let (_, phi) = sys.beam.eigen().unwrap();
         let nb = sys.beam.n_dof();
         let mut mphi1 = vec![0.0; nb];
@@ -259,4 +258,81 @@ fn oscillator_fe_converges_to_many_mode_modal_solution() {
     );
     assert!(errs[1] < errs[0] && errs[2] < errs[1], "{errs:?}");
     assert!(errs[3] < 1e-3, "{errs:?}");
+}
+
+/// The FE beam in all its eigenmodes (the Bridge FMU's `n_elements` backend).
+fn modes(n: usize, damping: FeDamping) -> FeModes {
+    FeModes::new(
+        &BridgeParams::default(),
+        &FeOptions {
+            elements: n,
+            damping,
+        },
+    )
+    .unwrap()
+}
+
+/// Runs the moving force at 160 km/h over [0, t_end] in macro steps `h`; returns w_mid.
+fn crossing(m: &FeModes, h: f64, steps: usize) -> Vec<f64> {
+    let v = 160.0 / 3.6;
+    let p = 17_000.0 * 9.81;
+    let mut st = FeModalStepper::new(m);
+    let (mut q, mut qd) = (vec![0.0; m.n_modes()], vec![0.0; m.n_modes()]);
+    let mut out = vec![0.0];
+    for i in 0..steps {
+        let t = i as f64 * h;
+        st.advance(m, &mut q, &mut qd, h, |s| PointLoad {
+            x: v * (t + s),
+            force: p,
+        });
+        out.push(m.deflection(&q, 15.0));
+    }
+    out
+}
+
+#[test]
+fn exact_stepper_is_step_independent_and_matches_fe_newmark() {
+    let m = modes(20, FeDamping::MassProportional);
+    // Macro steps 10 ms and 1 ms land on the same times every 10 ms.
+    let coarse = crossing(&m, 0.01, 60);
+    let fine = crossing(&m, 0.001, 600);
+    let peak = coarse.iter().fold(0.0_f64, |a, b| a.max(*b));
+    let diff = coarse
+        .iter()
+        .enumerate()
+        .map(|(i, w)| (w - fine[10 * i]).abs())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-9 * peak, "step dependence {diff:e} of {peak:e}");
+    // The same FE model by Newmark (second order; Rayleigh damping keeps its stiff modes in
+    // the asymptotic range): its error against the exact modal form falls 4× per halving.
+    let ray = FeDamping::Rayleigh {
+        zeta: [0.01, 0.05],
+        freq_hz: [4.0, 100.0],
+    };
+    let exact = crossing(&modes(20, ray), 0.01, 60);
+    let mut sc = Scenario::default();
+    sc.bridge.n_modes = 1;
+    let newmark_err = |substeps| {
+        let opts = SimOptions {
+            method: Method::Newmark,
+            bridge: BridgeKind::Fe(FeOptions {
+                elements: 20,
+                damping: ray,
+            }),
+            dt: 0.01,
+            substeps,
+            t_end: Some(0.6),
+            ..Default::default()
+        };
+        let (ts, _) = simulate(&sc, VehicleKind::Force, &opts).unwrap();
+        ts.rows
+            .iter()
+            .zip(&exact)
+            .map(|(r, w)| (r.w_mid - w).abs())
+            .fold(0.0, f64::max)
+    };
+    let (e1, e2) = (newmark_err(20), newmark_err(40));
+    let order = (e1 / e2).log2();
+    assert!((1.9..2.1).contains(&order), "{e1:e} {e2:e}: order {order}");
+    assert!(e2 < 1e-4 * peak, "{e2:e}");
 }

@@ -1,4 +1,4 @@
-//! In-process tests of the C ABI (`fmi2…` functions of libvbi_cosim) against FMI 2.0's rules:
+//! In-process tests of the C ABI (`fmi2…` functions of libvbi_fmu) against FMI 2.0's rules:
 //! the normal sequence, every forbidden call order, GUID/NULL/value-reference/NaN misuse, step
 //! checks, injected panics, FMU state round trips and corruption, threads and logging.
 

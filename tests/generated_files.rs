@@ -38,8 +38,9 @@ fn check(path: &Path, expected: &str, how: &str) {
     }
 }
 
+/// The header of the FMU crate's exports, as cbindgen writes it from `crates/vbi-fmu`.
 fn header() -> String {
-    let dir = root();
+    let dir = root().join("crates/vbi-fmu");
     let cfg = cbindgen::Config::from_file(dir.join("cbindgen.toml")).expect("cbindgen.toml");
     let bindings = cbindgen::Builder::new()
         .with_crate(&dir)

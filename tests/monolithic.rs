@@ -180,7 +180,7 @@ fn free_damped_decay_matches_seed_eq_11() {
 
 fn oscillator_run(method: Method, dt: f64) -> TimeSeries {
     let sc = seed(160.0, 1);
-    let sys = CoupledSystem::from_scenario(&sc, false).unwrap();
+    let sys = sc.coupled_system(false).unwrap();
     let grid = Grid::new(0.0, 1.2, dt).unwrap();
     run(
         sys,
@@ -387,7 +387,7 @@ fn newmark_linear_acceleration_and_rk45_tolerance_scaling() {
         .iter()
         .enumerate()
         .map(|(k, &dt)| {
-            let sys = CoupledSystem::from_scenario(&sc, false).unwrap();
+            let sys = sc.coupled_system(false).unwrap();
             let grid = Grid::new(0.0, 1.2, dt).unwrap();
             let ts = run(
                 sys,
@@ -407,7 +407,7 @@ fn newmark_linear_acceleration_and_rk45_tolerance_scaling() {
     assert!((order - 2.0).abs() < 0.15, "linear acceleration: {errs:?}");
     let mut last = f64::INFINITY;
     for rtol in [1e-6, 1e-8, 1e-10] {
-        let sys = CoupledSystem::from_scenario(&sc, false).unwrap();
+        let sys = sc.coupled_system(false).unwrap();
         let grid = Grid::new(0.0, 1.2, 4e-3).unwrap();
         let ts = run(
             sys,

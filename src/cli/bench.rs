@@ -15,7 +15,6 @@ use super::ScenarioArgs;
 use crate::cosim::{macro_grid, run_system};
 use crate::error::Result;
 use crate::master::MasterOptions;
-use crate::physics::CoupledSystem;
 use crate::simulate::VehicleKind;
 use crate::solvers::{rk4, OdeProblem};
 
@@ -65,7 +64,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     // preallocated buffers. The targets are judged on the second (the same output for the same
     // problem). The three alternate within each repeat, so a slow spell of a shared machine
     // falls on all of them; the first repeat warms caches and code up and is not timed.
-    let sys = CoupledSystem::from_scenario(&sc, kind == VehicleKind::Force)?;
+    let sys = sc.coupled_system(kind == VehicleKind::Force)?;
     let nq = sys.bridge.n_modes();
     let nd = sys.n_dof();
     let y0 = vec![0.0; sys.dim()];

@@ -79,7 +79,7 @@ impl SystemArgs {
                 }
                 let dir = fmu_dir(self.fmu_dir.as_deref())?;
                 let mut spec =
-                    SystemSpec::bridge_vehicle(sc, kind, &dir, self.vehicle_fmu.as_deref());
+                    crate::systems::bridge_vehicle(sc, kind, &dir, self.vehicle_fmu.as_deref());
                 if let Some(p) = &self.vehicle_fmu {
                     let fmu = Fmu::open(p)
                         .map_err(|e| Error::Fmi(format!("--vehicle-fmu: {}", strip(&e))))?;

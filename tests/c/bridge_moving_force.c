@@ -1,4 +1,4 @@
-/* A C importer of the Bridge FMU: loads libvbi_cosim.so with dlopen, checks that an unknown GUID
+/* A C importer of the Bridge FMU: loads libvbi_fmu.so with dlopen, checks that an unknown GUID
  * is refused, then drives the Bridge with a moving force (undamped) and prints "t midspan.w" per
  * step. Used by tests/c_abi.rs; compile with: cc -Iinclude tests/c/bridge_moving_force.c -ldl
  * Usage: bridge_moving_force LIB.so GUID N_MODES [N_ELEMENTS] (N_ELEMENTS >= 2: the FE beam) */

@@ -1,0 +1,853 @@
+//! One FMU instance: the model chosen by GUID, the state machine, logging through the importer's
+//! callback and every FMI operation in safe Rust (`export.rs` only converts pointers and statuses).
+
+use std::ffi::CString;
+
+use crate::bridge::BridgeFmu;
+use crate::fmustate::{self, Snapshot};
+use crate::model::{Model, ModelSnapshot};
+use crate::moving_force::MovingForceFmu;
+use crate::state_machine::{Func, State};
+use crate::types::{fmi2Status, Logger};
+use crate::variables::{Causality, Table, VarType, Variability, Variable, VrIndex};
+use crate::vehicle::VehicleFmu;
+use vbi_core::{Error, Result};
+
+/// GUID of the Bridge FMU (in its modelDescription.xml).
+pub const BRIDGE_GUID: &str = "{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e9b21}";
+/// GUID of the Vehicle FMU.
+pub const VEHICLE_GUID: &str = "{3d9a7b15-6e2c-4f80-b4a7-1c8e2f6d0a93}";
+/// GUID of the MovingForce FMU.
+pub const MOVING_FORCE_GUID: &str = "{a71f5c2e-9d34-4b6a-8e05-7b2c9f1d4e68}";
+/// Test hook: a Bridge whose first `fmi2DoStep` panics (not in any modelDescription.xml).
+#[doc(hidden)]
+pub const PANIC_TEST_GUID: &str = "{vbi-cosim-test-hook-bridge-panics-in-do-step}";
+
+/// The three models served by the one library.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelKind {
+    Bridge,
+    Vehicle,
+    MovingForce,
+}
+
+impl ModelKind {
+    pub const ALL: [ModelKind; 3] = [
+        ModelKind::Bridge,
+        ModelKind::Vehicle,
+        ModelKind::MovingForce,
+    ];
+
+    /// modelIdentifier (and modelName, and the .fmu / .so file stem).
+    pub fn identifier(self) -> &'static str {
+        match self {
+            ModelKind::Bridge => "Bridge",
+            ModelKind::Vehicle => "Vehicle",
+            ModelKind::MovingForce => "MovingForce",
+        }
+    }
+    pub fn guid(self) -> &'static str {
+        match self {
+            ModelKind::Bridge => BRIDGE_GUID,
+            ModelKind::Vehicle => VEHICLE_GUID,
+            ModelKind::MovingForce => MOVING_FORCE_GUID,
+        }
+    }
+    pub fn from_guid(guid: &str) -> Option<ModelKind> {
+        ModelKind::ALL.into_iter().find(|k| k.guid() == guid)
+    }
+    pub fn table(self) -> Table {
+        match self {
+            ModelKind::Bridge => Table(crate::bridge::VARIABLES),
+            ModelKind::Vehicle => Table(crate::vehicle::VARIABLES),
+            ModelKind::MovingForce => Table(crate::moving_force::VARIABLES),
+        }
+    }
+    pub fn new_model(self) -> AnyModel {
+        match self {
+            ModelKind::Bridge => AnyModel::Bridge(BridgeFmu::new()),
+            ModelKind::Vehicle => AnyModel::Vehicle(VehicleFmu::new()),
+            ModelKind::MovingForce => AnyModel::MovingForce(MovingForceFmu::new()),
+        }
+    }
+}
+
+/// One of the three models. An enum rather than `Box<dyn Model>` so that each FMI call
+/// dispatches once and the model's code inlines into it (the per-call cost is most of a
+/// co-simulation step for these small models).
+pub enum AnyModel {
+    Bridge(BridgeFmu),
+    Vehicle(VehicleFmu),
+    MovingForce(MovingForceFmu),
+}
+
+/// `$e` with `$m` bound to the model inside `$self`.
+macro_rules! each {
+    ($self:expr, $m:ident => $e:expr) => {
+        match $self {
+            AnyModel::Bridge($m) => $e,
+            AnyModel::Vehicle($m) => $e,
+            AnyModel::MovingForce($m) => $e,
+        }
+    };
+}
+
+impl Model for AnyModel {
+    #[inline]
+    fn table(&self) -> Table {
+        each!(self, m => m.table())
+    }
+    #[inline]
+    fn time(&self) -> f64 {
+        each!(self, m => m.time())
+    }
+    #[inline]
+    fn set_time(&mut self, t: f64) {
+        each!(self, m => m.set_time(t))
+    }
+    #[inline]
+    fn get_real(&self, vr: u32) -> Result<f64> {
+        each!(self, m => m.get_real(vr))
+    }
+    #[inline]
+    fn check_real(&self, vr: u32, v: f64) -> Result<()> {
+        each!(self, m => m.check_real(vr, v))
+    }
+    #[inline]
+    fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
+        each!(self, m => m.set_real(vr, v))
+    }
+    #[inline]
+    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        each!(self, m => m.get_reals(vrs, out))
+    }
+    #[inline]
+    fn check_reals(&self, vrs: &[u32], vals: &[f64]) -> std::result::Result<(), (usize, Error)> {
+        each!(self, m => m.check_reals(vrs, vals))
+    }
+    #[inline]
+    fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        each!(self, m => m.set_reals(vrs, vals))
+    }
+    #[inline]
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        each!(self, m => m.set_inputs(vrs, vals))
+    }
+    #[inline]
+    fn get_integer(&self, vr: u32) -> Result<i32> {
+        each!(self, m => m.get_integer(vr))
+    }
+    #[inline]
+    fn check_integer(&self, vr: u32, v: i32) -> Result<()> {
+        each!(self, m => m.check_integer(vr, v))
+    }
+    #[inline]
+    fn set_integer(&mut self, vr: u32, v: i32) -> Result<()> {
+        each!(self, m => m.set_integer(vr, v))
+    }
+    #[inline]
+    fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
+        each!(self, m => m.set_input_derivative(vr, order, v))
+    }
+    #[inline]
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
+        each!(self, m => m.set_input_derivatives(vrs, orders, vals))
+    }
+    #[inline]
+    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {
+        each!(self, m => m.output_derivative(vr, order))
+    }
+    #[inline]
+    fn do_step(&mut self, h: f64) -> Result<()> {
+        each!(self, m => m.do_step(h))
+    }
+    fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
+        each!(self, m => m.nonfinite_output())
+    }
+    fn snapshot(&self) -> ModelSnapshot {
+        each!(self, m => m.snapshot())
+    }
+    fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
+        each!(self, m => m.restore(s))
+    }
+    fn reset(&mut self) {
+        each!(self, m => m.reset())
+    }
+    fn arm_panic(&mut self) {
+        each!(self, m => m.arm_panic())
+    }
+}
+
+/// Log categories declared in every modelDescription.xml (name, description).
+pub const LOG_CATEGORIES: &[(&str, &str)] = &[
+    (
+        "logEvents",
+        "Instantiation, mode changes, steps and state save/restore",
+    ),
+    ("logCalls", "Every FMI function call"),
+    ("logStatusWarning", "Messages returned with fmi2Warning"),
+    ("logStatusDiscard", "Messages returned with fmi2Discard"),
+    ("logStatusError", "Messages returned with fmi2Error"),
+    ("logStatusFatal", "Messages returned with fmi2Fatal"),
+    ("logAll", "All of the above"),
+];
+
+/// Categories on by default: the status messages (as the Reference FMUs do); `loggingOn` adds
+/// `logEvents`; `fmi2SetDebugLogging` can switch any of them.
+const DEFAULT_MASK: u32 = cat_bit("logStatusWarning")
+    | cat_bit("logStatusDiscard")
+    | cat_bit("logStatusError")
+    | cat_bit("logStatusFatal");
+
+const fn str_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+const fn cat_bit(name: &str) -> u32 {
+    let mut i = 0;
+    while i < LOG_CATEGORIES.len() {
+        if str_eq(LOG_CATEGORIES[i].0, name) {
+            return 1 << i;
+        }
+        i += 1;
+    }
+    0
+}
+
+const ALL_CATEGORIES: u32 = (1 << LOG_CATEGORIES.len()) - 1;
+
+/// Tag of a live instance.
+pub const INSTANCE_TAG: u64 = 0x5642_4946_4d55_494e;
+
+/// `fmi2GetReal` reads up to this many values through a stack buffer (more through the heap;
+/// the exchange of a step reads a few values per call, and a small buffer is cheap to clear).
+pub const GET_BUFFER: usize = 8;
+
+/// The buffer of a read of more than [`GET_BUFFER`] values (out of the common path's code).
+#[cold]
+#[inline(never)]
+fn heap_buffer(n: usize) -> Vec<f64> {
+    vec![0.0; n]
+}
+
+/// Relative tolerance on the communication point and the stop time.
+pub const TIME_RTOL: f64 = 1e-9;
+
+/// An FMU instance.
+pub struct Instance {
+    pub tag: u64,
+    pub kind: ModelKind,
+    guid: &'static str,
+    logger: Logger,
+    log_mask: u32,
+    pub state: State,
+    model: AnyModel,
+    /// The model's variables by value reference (the table is the same for every model of a kind).
+    vars: VrIndex,
+    stop_time: Option<f64>,
+}
+
+impl Instance {
+    /// A new instance for `guid`; refuses an unknown GUID (logged through `logger`).
+    pub fn new(guid: &str, logger: Logger, logging_on: bool) -> Result<Self> {
+        let (kind, guid, panics) = match ModelKind::from_guid(guid) {
+            Some(k) => (k, k.guid(), false),
+            None if guid == PANIC_TEST_GUID => (ModelKind::Bridge, PANIC_TEST_GUID, true),
+            None => {
+                let known: Vec<String> = ModelKind::ALL
+                    .iter()
+                    .map(|k| format!("{} {}", k.identifier(), k.guid()))
+                    .collect();
+                let msg = format!(
+                    "fmi2Instantiate: unknown fmuGUID {guid:?}; this library serves {}",
+                    known.join(", ")
+                );
+                logger.log(fmi2Status::fmi2Error, "logStatusError", &msg);
+                return Err(Error::Fmi(msg));
+            }
+        };
+        let mut model = kind.new_model();
+        if panics {
+            model.arm_panic();
+        }
+        let mut log_mask = DEFAULT_MASK;
+        if logging_on {
+            log_mask |= cat_bit("logEvents");
+        }
+        let vars = VrIndex::new(model.table());
+        let inst = Instance {
+            tag: INSTANCE_TAG,
+            kind,
+            guid,
+            logger,
+            log_mask,
+            state: State::Instantiated,
+            model,
+            vars,
+            stop_time: None,
+        };
+        inst.event(&format!(
+            "fmi2Instantiate: {} instance {:?} created",
+            kind.identifier(),
+            inst.logger.instance_name()
+        ));
+        Ok(inst)
+    }
+
+    /// Logs `msg` under `category` when that category is on.
+    pub fn log(&self, status: fmi2Status, category: &str, msg: &str) {
+        if self.log_mask & cat_bit(category) != 0 {
+            self.logger.log(status, category, msg);
+        }
+    }
+    /// Logs an error message (`logStatusError`).
+    pub fn log_error(&self, msg: &str) {
+        self.log(fmi2Status::fmi2Error, "logStatusError", msg);
+    }
+    /// Logs an event (`logEvents`).
+    pub fn event(&self, msg: &str) {
+        self.log(fmi2Status::fmi2OK, "logEvents", msg);
+    }
+    /// Logs a call (`logCalls`).
+    #[inline]
+    pub fn call(&self, f: Func) {
+        const LOG_CALLS: u32 = cat_bit("logCalls");
+        if self.log_mask & LOG_CALLS != 0 {
+            self.log_call(f);
+        }
+    }
+
+    #[cold]
+    fn log_call(&self, f: Func) {
+        self.logger.log(
+            fmi2Status::fmi2OK,
+            "logCalls",
+            &format!("{} called", f.name()),
+        );
+    }
+
+    /// Checks the state machine for `f`.
+    #[inline]
+    pub fn check_state(&self, f: Func) -> Result<()> {
+        if f.allowed_in(self.state) {
+            Ok(())
+        } else {
+            Err(self.not_allowed(f))
+        }
+    }
+
+    #[cold]
+    fn not_allowed(&self, f: Func) -> Error {
+        Error::Fmi(format!(
+            "{} is not allowed in state '{}'",
+            f.name(),
+            self.state.name()
+        ))
+    }
+
+    pub fn time(&self) -> f64 {
+        self.model.time()
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Result<()> {
+        if categories.is_empty() {
+            self.log_mask = if on { ALL_CATEGORIES } else { 0 };
+            return Ok(());
+        }
+        let mut mask = 0;
+        for c in categories {
+            let b = cat_bit(c);
+            if b == 0 {
+                return Err(Error::Fmi(format!(
+                    "fmi2SetDebugLogging: unknown log category {c:?}"
+                )));
+            }
+            mask |= if b == cat_bit("logAll") {
+                ALL_CATEGORIES
+            } else {
+                b
+            };
+        }
+        if on {
+            self.log_mask |= mask;
+        } else {
+            self.log_mask &= !mask;
+        }
+        Ok(())
+    }
+
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<()> {
+        if !start.is_finite() {
+            return Err(Error::Fmi(format!(
+                "fmi2SetupExperiment: startTime must be finite, got {start}"
+            )));
+        }
+        if let Some(tol) = tolerance {
+            if !(tol.is_finite() && tol > 0.0) {
+                return Err(Error::Fmi(format!(
+                    "fmi2SetupExperiment: tolerance must be finite and > 0, got {tol}"
+                )));
+            }
+        }
+        if let Some(s) = stop {
+            if !(s.is_finite() && s > start) {
+                return Err(Error::Fmi(format!(
+                    "fmi2SetupExperiment: stopTime must be finite and > startTime = {start}, got {s}"
+                )));
+            }
+        }
+        self.model.set_time(start);
+        self.stop_time = stop;
+        self.event(&format!(
+            "fmi2SetupExperiment: start {start} s, stop {}",
+            stop.map_or("undefined".to_string(), |s| format!("{s} s"))
+        ));
+        Ok(())
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> Result<()> {
+        self.state = State::InitializationMode;
+        self.event("entered initialization mode");
+        Ok(())
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Result<()> {
+        self.check_outputs_finite()?;
+        self.state = State::StepComplete;
+        self.event("exited initialization mode");
+        Ok(())
+    }
+
+    pub fn terminate(&mut self) -> Result<()> {
+        self.state = State::Terminated;
+        self.event("terminated");
+        Ok(())
+    }
+
+    pub fn reset(&mut self) -> Result<()> {
+        self.model.reset();
+        self.stop_time = None;
+        self.state = State::Instantiated;
+        self.event("reset to the instantiated state");
+        Ok(())
+    }
+
+    #[inline]
+    fn var(&self, vr: u32, ty: VarType) -> Result<&'static Variable> {
+        match self.vars.get(vr) {
+            Some(v) if v.ty == ty => Ok(v),
+            other => Err(wrong_var(vr, other, ty)),
+        }
+    }
+
+    /// May the variable `vr` of type `ty` be set in the current state?
+    #[inline]
+    fn check_settable(&self, vr: u32, ty: VarType) -> Result<&'static Variable> {
+        let v = self.var(vr, ty)?;
+        // The common case (an input between steps) without the full table below.
+        if v.causality == Causality::Input && self.state == State::StepComplete {
+            return Ok(v);
+        }
+        self.check_settable_slow(v)
+    }
+
+    #[inline(never)]
+    fn check_settable_slow(&self, v: &'static Variable) -> Result<&'static Variable> {
+        let ok = match (v.causality, v.variability) {
+            (Causality::Parameter, Variability::Fixed) => {
+                matches!(self.state, State::Instantiated | State::InitializationMode)
+            }
+            (Causality::Parameter, Variability::Tunable) | (Causality::Input, _) => matches!(
+                self.state,
+                State::Instantiated | State::InitializationMode | State::StepComplete
+            ),
+            _ => false,
+        };
+        if !ok {
+            let why = match v.causality {
+                Causality::Output | Causality::Local => {
+                    format!("{} is an {} and cannot be set", v.name, v.causality.xml())
+                }
+                _ => format!(
+                    "{} is a fixed parameter and cannot be set in state '{}' (only after \
+                     instantiation and in initialization mode)",
+                    v.name,
+                    self.state.name()
+                ),
+            };
+            return Err(Error::Fmi(why));
+        }
+        Ok(v)
+    }
+
+    /// Values of Real variables, all or nothing. A value that is not finite (an output of a
+    /// state that overflowed) is refused and puts the instance in the error state: the steps
+    /// check only the few state values, every output is checked here, where it is read.
+    ///
+    /// `out` is written only on success: the values go through a buffer on the stack (or the
+    /// heap for more than [`GET_BUFFER`] values) and are copied out once all are checked.
+    #[inline]
+    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        for &vr in vrs {
+            self.var(vr, VarType::Real)?;
+        }
+        self.read_checked(vrs, out, "", |m, vrs, buf| m.get_reals(vrs, buf))
+    }
+
+    /// Fills a buffer by `fill` (on the stack for up to [`GET_BUFFER`] values), refuses a
+    /// non-finite value (see [`Instance::get_real`]) and copies into `out` only on success.
+    #[inline]
+    fn read_checked(
+        &mut self,
+        vrs: &[u32],
+        out: &mut [f64],
+        what: &str,
+        fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
+    ) -> Result<()> {
+        let n = vrs.len().min(out.len());
+        let (vrs, out) = (&vrs[..n], &mut out[..n]);
+        if n > GET_BUFFER {
+            return self.read_through(&mut heap_buffer(n), vrs, out, what, fill);
+        }
+        let mut stack = [0.0; GET_BUFFER];
+        self.read_through(&mut stack[..n], vrs, out, what, fill)
+    }
+
+    /// Fills `buf` by `fill`, refuses a non-finite value, then copies into `out` (always
+    /// inlined: called for the stack and the heap buffer, it would otherwise stay a call on the
+    /// common path of every fmi2GetReal).
+    #[inline(always)]
+    fn read_through(
+        &mut self,
+        buf: &mut [f64],
+        vrs: &[u32],
+        out: &mut [f64],
+        what: &str,
+        fill: impl FnOnce(&AnyModel, &[u32], &mut [f64]) -> Result<()>,
+    ) -> Result<()> {
+        fill(&self.model, vrs, buf)?;
+        self.refuse_nonfinite(vrs, buf, what)?;
+        out.copy_from_slice(buf);
+        Ok(())
+    }
+
+    /// Error (and the error state) for the first non-finite value in `vals`.
+    #[inline]
+    fn refuse_nonfinite(&mut self, vrs: &[u32], vals: &[f64], what: &str) -> Result<()> {
+        if vals.iter().all(|x| x.is_finite()) {
+            return Ok(());
+        }
+        Err(self.nonfinite_error(vrs, vals, what))
+    }
+
+    #[cold]
+    fn nonfinite_error(&mut self, vrs: &[u32], vals: &[f64], what: &str) -> Error {
+        let (vr, x) = vrs
+            .iter()
+            .zip(vals)
+            .find(|(_, x)| !x.is_finite())
+            .map(|(&vr, &x)| (vr, x))
+            .unwrap_or((0, f64::NAN));
+        let name = self.vars.get(vr).map_or("?", |v| v.name);
+        self.state = State::Error;
+        Error::Solver(format!("{what}{name} is {x}"))
+    }
+
+    pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<()> {
+        for &vr in vrs {
+            self.var(vr, VarType::Integer)?;
+        }
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = self.model.get_integer(vr)?;
+        }
+        Ok(())
+    }
+
+    /// Sets Real variables: every value checked first (settable now, finite, physical), then all
+    /// applied, so a refused call changes nothing.
+    pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        let mut inputs_only = true;
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let var = self.check_settable(vr, VarType::Real)?;
+            if !v.is_finite() {
+                return Err(not_finite(var, v));
+            }
+            inputs_only &= var.causality == Causality::Input;
+        }
+        // An input accepts every finite value: nothing more to check (the exchange of a
+        // co-simulation step goes straight to the model).
+        if inputs_only {
+            return self.model.set_inputs(vrs, vals);
+        }
+        if let Err((i, e)) = self.model.check_reals(vrs, vals) {
+            let name = self.vars.get(vrs[i]).map_or("?", |v| v.name);
+            return Err(Error::Fmi(format!("{name}: {e}")));
+        }
+        self.model.set_reals(vrs, vals)
+    }
+
+    pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Result<()> {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let var = self.check_settable(vr, VarType::Integer)?;
+            self.model
+                .check_integer(vr, v)
+                .map_err(|e| Error::Fmi(format!("{}: {e}", var.name)))?;
+        }
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            self.model.set_integer(vr, v)?;
+        }
+        Ok(())
+    }
+
+    pub fn set_input_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        vals: &[f64],
+    ) -> Result<()> {
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
+            let var = self.var(vr, VarType::Real)?;
+            if var.causality != Causality::Input || !(o == 1 || o == 2) || !v.is_finite() {
+                return Err(bad_input_derivative(var, o, v));
+            }
+        }
+        self.model.set_input_derivatives(vrs, orders, vals)
+    }
+
+    pub fn get_output_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        out: &mut [f64],
+    ) -> Result<()> {
+        for (&vr, &o) in vrs.iter().zip(orders) {
+            let var = self.var(vr, VarType::Real)?;
+            if var.causality != Causality::Output {
+                return Err(Error::Fmi(format!(
+                    "{} is not an output; derivatives are provided for outputs",
+                    var.name
+                )));
+            }
+            crate::model::check_order(o)?;
+        }
+        self.read_checked(vrs, out, "derivative of ", |m, vrs, buf| {
+            for ((o, &vr), &ord) in buf.iter_mut().zip(vrs).zip(orders) {
+                *o = m.output_derivative(vr, ord)?;
+            }
+            Ok(())
+        })
+    }
+
+    fn check_outputs_finite(&self) -> Result<()> {
+        match self.model.nonfinite_output() {
+            None => Ok(()),
+            Some((name, x)) => Err(Error::Solver(format!("output {name} is {x}"))),
+        }
+    }
+
+    /// `fmi2DoStep`: checks the communication point (relative tolerance [`TIME_RTOL`]), the step
+    /// size and the stop time, then advances the model exactly over the step.
+    pub fn do_step(&mut self, t: f64, h: f64, no_set_prior: bool) -> Result<()> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::Fmi(format!(
+                "fmi2DoStep: communicationStepSize must be finite and > 0, got {h}"
+            )));
+        }
+        let now = self.model.time();
+        if !t.is_finite() || (t - now).abs() > TIME_RTOL * (now.abs() + h) {
+            return Err(Error::Fmi(format!(
+                "fmi2DoStep: currentCommunicationPoint {t} s is not the FMU's time {now} s"
+            )));
+        }
+        if let Some(stop) = self.stop_time {
+            if t + h > stop + TIME_RTOL * (stop.abs() + h) {
+                return Err(Error::Fmi(format!(
+                    "fmi2DoStep: step to {} s passes the stop time {stop} s",
+                    t + h
+                )));
+            }
+        }
+        // The saved states stay valid whatever the master promises: a state is a deep copy.
+        let _ = no_set_prior;
+        self.model.set_time(t);
+        if let Err(e) = self.model.do_step(h) {
+            self.state = State::Error;
+            return Err(e);
+        }
+        self.model.set_time(t + h);
+        // The model has checked its state; the outputs are checked where they are read
+        // (`get_real`), so a step does not evaluate them all once more.
+        Ok(())
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            guid: self.guid.to_string(),
+            state: self.state,
+            stop_time: self.stop_time,
+            model: self.model.snapshot(),
+        }
+    }
+
+    /// Restores a snapshot of the same model (refused for another model's).
+    pub fn restore(&mut self, s: &Snapshot) -> Result<()> {
+        if s.guid != self.guid {
+            return Err(Error::Fmi(format!(
+                "FMU state of model {} cannot be restored into {} ({})",
+                s.guid,
+                self.kind.identifier(),
+                self.guid
+            )));
+        }
+        if matches!(s.state, State::Fatal | State::StepInProgress) {
+            return Err(Error::Fmi("FMU state has an invalid machine state".into()));
+        }
+        let mut model = self.kind.new_model();
+        model.restore(&s.model)?;
+        self.model = model;
+        self.stop_time = s.stop_time;
+        self.state = s.state;
+        self.event(&format!(
+            "FMU state restored at t = {} s",
+            self.model.time()
+        ));
+        Ok(())
+    }
+
+    pub fn serialize(&self, s: &Snapshot) -> Result<Vec<u8>> {
+        fmustate::to_bytes(s)
+    }
+
+    pub fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot> {
+        let s = fmustate::from_bytes(bytes, self.guid)?;
+        // Check the content fits this model before handing it out.
+        let mut probe = self.kind.new_model();
+        probe.restore(&s.model)?;
+        Ok(s)
+    }
+}
+
+/// The error for a refused input derivative (not an input, order not 1 or 2, not finite).
+#[cold]
+fn bad_input_derivative(var: &Variable, o: i32, v: f64) -> Error {
+    if var.causality != Causality::Input {
+        Error::Fmi(format!(
+            "{} is not an input; derivatives can only be set for inputs",
+            var.name
+        ))
+    } else if !(o == 1 || o == 2) {
+        Error::Fmi(format!(
+            "{}: derivative order {o} not supported (1 or 2)",
+            var.name
+        ))
+    } else {
+        Error::Fmi(format!(
+            "{}: derivative of order {o} must be finite, got {v}",
+            var.name
+        ))
+    }
+}
+
+/// The error for a non-finite value given to `fmi2SetReal`.
+#[cold]
+fn not_finite(var: &Variable, v: f64) -> Error {
+    Error::param(var.name, format!("must be finite, got {v}"))
+}
+
+/// The error for a value reference that is unknown or not of type `ty`.
+#[cold]
+fn wrong_var(vr: u32, v: Option<&'static Variable>, ty: VarType) -> Error {
+    match v {
+        None => Error::Fmi(format!("unknown value reference {vr}")),
+        Some(v) => Error::Fmi(format!(
+            "variable {} (value reference {vr}) is {:?}, not {ty:?}",
+            v.name, v.ty
+        )),
+    }
+}
+
+/// A C string for the instance name, refusing NULL-free but empty names.
+pub fn instance_name(s: &str) -> Result<CString> {
+    if s.is_empty() {
+        return Err(Error::Fmi("instanceName must not be empty".into()));
+    }
+    CString::new(s).map_err(|_| Error::Fmi("instanceName contains NUL".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken when every value, settable and
+    /// finite, is for a Real input) leaves every model in the same state as the checked path (`check_reals` then
+    /// `set_reals`), for each input alone and for all inputs at once, and refuses what is not
+    /// an input.
+    #[test]
+    fn set_inputs_matches_the_checked_set_for_every_input_of_every_model() {
+        for kind in ModelKind::ALL {
+            let inputs: Vec<u32> = kind
+                .table()
+                .vars()
+                .iter()
+                .filter(|v| v.ty == VarType::Real && v.causality == Causality::Input)
+                .map(|v| v.vr)
+                .collect();
+            let mut sets: Vec<Vec<u32>> = inputs.iter().map(|&vr| vec![vr]).collect();
+            sets.push(inputs.clone());
+            for vrs in sets.iter().filter(|s| !s.is_empty()) {
+                let vals: Vec<f64> = (0..vrs.len()).map(|i| 1.5 + 0.25 * i as f64).collect();
+                let mut fast = kind.new_model();
+                let mut checked = kind.new_model();
+                // A step first, so that outputs and caches have been computed once.
+                for m in [&mut fast, &mut checked] {
+                    m.do_step(1e-3).unwrap();
+                    let _ = m.nonfinite_output();
+                }
+                fast.set_inputs(vrs, &vals).unwrap();
+                checked.check_reals(vrs, &vals).map_err(|(_, e)| e).unwrap();
+                checked.set_reals(vrs, &vals).unwrap();
+                let bits = |m: &AnyModel| {
+                    let s = m.snapshot();
+                    (
+                        s.reals.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                        s.ints,
+                    )
+                };
+                assert_eq!(bits(&fast), bits(&checked), "{kind:?} {vrs:?}");
+                for v in kind.table().vars().iter().filter(|v| v.ty == VarType::Real) {
+                    let (a, b) = (
+                        fast.get_real(v.vr).unwrap(),
+                        checked.get_real(v.vr).unwrap(),
+                    );
+                    assert_eq!(a.to_bits(), b.to_bits(), "{kind:?} {vrs:?}: {}", v.name);
+                }
+            }
+            let not_input = kind
+                .table()
+                .vars()
+                .iter()
+                .find(|v| v.ty == VarType::Real && v.causality != Causality::Input)
+                .unwrap();
+            assert!(kind
+                .new_model()
+                .set_inputs(&[not_input.vr], &[1.0])
+                .is_err());
+        }
+    }
+}

@@ -1,0 +1,33 @@
+//! # vbi-fmu
+//!
+//! FMI 2.0 Co-Simulation export: the C ABI (`export.rs` is the only `extern "C"` module), the
+//! state machine, variable tables, modelDescription generation and the FMU models over
+//! `vbi-physics`. Built as the cdylib `libvbi_fmu.so` that every FMU of vbi-cosim carries.
+//!
+//! One library serves the three models: `fmi2Instantiate` picks the Bridge, the Vehicle or the
+//! MovingForce by `fmuGUID` ([`BRIDGE_GUID`], [`VEHICLE_GUID`], [`MOVING_FORCE_GUID`]) and refuses
+//! any other GUID. Layers, from C inward:
+//! - [`export`]: pointers → slices, panic boundary, `Result` → `fmi2Status`.
+//! - [`instance::Instance`]: state machine ([`state_machine`]), variable checks against the table
+//!   ([`variables`]), logging through the importer's callback, FMU states ([`fmustate`]).
+//! - [`model::Model`]: the three adapters [`bridge`], [`vehicle`], [`moving_force`] over
+//!   [`vbi_physics`], which knows nothing of FMI.
+//! - [`xml`]: modelDescription.xml generated from the tables.
+
+// Numerical kernels index several arrays in lock-step; range loops read best there.
+#![allow(clippy::needless_range_loop)]
+
+pub mod bridge;
+pub mod export;
+pub mod fe_bridge;
+pub mod fmustate;
+pub mod instance;
+pub mod model;
+pub mod moving_force;
+pub mod state_machine;
+pub mod types;
+pub mod variables;
+pub mod vehicle;
+pub mod xml;
+
+pub use instance::{ModelKind, BRIDGE_GUID, MOVING_FORCE_GUID, VEHICLE_GUID};

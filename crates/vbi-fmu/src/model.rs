@@ -1,0 +1,275 @@
+//! The small trait the three FMU models implement, and the input polynomial over a communication step.
+//!
+//! An input over a step is u(t+τ) = u0 + u1 τ + u2 τ²/2: u0 set by `fmi2SetReal`, u1 and u2 by
+//! `fmi2SetRealInputDerivatives` (zero-order hold when none were set). FMI 2.0 sets "inputs and
+//! their derivatives with respect to the beginning of a communication step": derivatives set at the
+//! current communication point are kept whatever the order of the two calls, and a `fmi2SetReal` at
+//! a later point resets derivatives set at an earlier one. `fmi2DoStep` advances the polynomial to
+//! the end of the step (value and derivatives), so until the importer sets the input again the FMU
+//! sees the input it used during the step.
+
+use crate::variables::Table;
+use vbi_core::{Error, Result};
+
+/// One input's value and its optional first and second time derivatives at the step start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputPoly {
+    pub value: f64,
+    pub d1: Option<f64>,
+    pub d2: Option<f64>,
+    /// A derivative was set at the current communication point (since the last step).
+    pub fresh: bool,
+}
+
+impl InputPoly {
+    pub const fn new(value: f64) -> Self {
+        InputPoly {
+            value,
+            d1: None,
+            d2: None,
+            fresh: false,
+        }
+    }
+    /// Number of reals in [`InputPoly::pack`].
+    pub const PACKED: usize = 4;
+    /// `fmi2SetReal`: a new value; derivatives from an earlier communication point are reset.
+    #[inline]
+    pub fn set(&mut self, v: f64) {
+        self.value = v;
+        if !self.fresh {
+            self.d1 = None;
+            self.d2 = None;
+        }
+    }
+    /// `fmi2SetRealInputDerivatives` of order 1 or 2.
+    #[inline]
+    pub fn set_derivative(&mut self, order: i32, v: f64) -> Result<()> {
+        match order {
+            1 => self.d1 = Some(v),
+            2 => self.d2 = Some(v),
+            _ => return Err(bad_order(order)),
+        }
+        self.fresh = true;
+        Ok(())
+    }
+    pub fn d1_or0(&self) -> f64 {
+        self.d1.unwrap_or(0.0)
+    }
+    pub fn d2_or0(&self) -> f64 {
+        self.d2.unwrap_or(0.0)
+    }
+    /// Value at τ into the step.
+    pub fn at(&self, tau: f64) -> f64 {
+        self.value + self.d1_or0() * tau + 0.5 * self.d2_or0() * tau * tau
+    }
+    /// Moves the expansion point to the end of a step of length `h`.
+    pub fn advance(&mut self, h: f64) {
+        self.value = self.at(h);
+        if let Some(d1) = self.d1 {
+            self.d1 = Some(d1 + self.d2_or0() * h);
+        }
+        self.fresh = false;
+    }
+    /// Packs into [`InputPoly::PACKED`] reals; an absent derivative is NaN (a set derivative is
+    /// always finite).
+    pub fn pack(&self, out: &mut Vec<f64>) {
+        out.push(self.value);
+        out.push(self.d1.unwrap_or(f64::NAN));
+        out.push(self.d2.unwrap_or(f64::NAN));
+        out.push(if self.fresh { 1.0 } else { 0.0 });
+    }
+    pub fn unpack(r: &[f64]) -> Result<Self> {
+        let opt = |x: f64| if x.is_nan() { None } else { Some(x) };
+        if r.len() != Self::PACKED || !r[0].is_finite() || !(r[3] == 0.0 || r[3] == 1.0) {
+            return Err(Error::Fmi("corrupt input in FMU state".into()));
+        }
+        Ok(InputPoly {
+            value: r[0],
+            d1: opt(r[1]),
+            d2: opt(r[2]),
+            fresh: r[3] == 1.0,
+        })
+    }
+}
+
+#[cold]
+fn bad_order(order: i32) -> Error {
+    Error::Fmi(format!(
+        "input derivative order {order} not supported (1 or 2)"
+    ))
+}
+
+/// A model's restorable content: every parameter, input and state as reals and integers.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModelSnapshot {
+    #[serde(with = "crate::fmustate::f64_bits")]
+    pub reals: Vec<f64>,
+    pub ints: Vec<i64>,
+}
+
+/// What an FMU model provides to the generic instance (which does the FMI bookkeeping: states,
+/// causality and variability checks, finiteness of values, logging).
+pub trait Model: Send {
+    /// The variable table (the XML is generated from it).
+    fn table(&self) -> Table;
+    /// Model time (s).
+    fn time(&self) -> f64;
+    /// Sets the model time (`fmi2SetupExperiment`'s start time).
+    fn set_time(&mut self, t: f64);
+    /// Value of a Real variable.
+    fn get_real(&self, vr: u32) -> Result<f64>;
+    /// Checks a finite value for a settable Real variable without applying it.
+    fn check_real(&self, vr: u32, v: f64) -> Result<()>;
+    /// Applies a value already checked by [`Model::check_real`].
+    fn set_real(&mut self, vr: u32, v: f64) -> Result<()>;
+    /// [`Model::get_real`] for several variables: one model call per `fmi2GetReal` (the
+    /// default is compiled per model, so the per-variable calls inside are static).
+    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = self.get_real(vr)?;
+        }
+        Ok(())
+    }
+    /// [`Model::check_real`] for several values; on a refusal, the index of the value with the
+    /// error.
+    fn check_reals(&self, vrs: &[u32], vals: &[f64]) -> std::result::Result<(), (usize, Error)> {
+        for (i, (&vr, &v)) in vrs.iter().zip(vals).enumerate() {
+            self.check_real(vr, v).map_err(|e| (i, e))?;
+        }
+        Ok(())
+    }
+    /// [`Model::set_real`] for several values already checked by [`Model::check_reals`].
+    fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            self.set_real(vr, v)?;
+        }
+        Ok(())
+    }
+    /// `fmi2SetReal` of Real *inputs* only (the instance has checked that every `vrs` is one and
+    /// every value is finite): an input accepts every finite value, so there is nothing to check.
+    /// The same effect as [`Model::set_reals`] for those; any other variable is an error. The
+    /// default is for a model without inputs.
+    fn set_inputs(&mut self, vrs: &[u32], _vals: &[f64]) -> Result<()> {
+        match vrs.first() {
+            Some(&vr) => Err(not_input(vr)),
+            None => Ok(()),
+        }
+    }
+    /// Value of an Integer variable.
+    fn get_integer(&self, vr: u32) -> Result<i32> {
+        Err(Error::Fmi(format!(
+            "value reference {vr} is not an Integer variable"
+        )))
+    }
+    fn check_integer(&self, vr: u32, _v: i32) -> Result<()> {
+        Err(Error::Fmi(format!(
+            "value reference {vr} is not an Integer variable"
+        )))
+    }
+    fn set_integer(&mut self, vr: u32, v: i32) -> Result<()> {
+        self.check_integer(vr, v)
+    }
+    /// `fmi2SetRealInputDerivatives` for one input.
+    fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()>;
+    /// [`Model::set_input_derivative`] for several (checked by the instance: inputs, orders 1
+    /// or 2, finite values); one model call per `fmi2SetRealInputDerivatives`.
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
+            self.set_input_derivative(vr, o, v)?;
+        }
+        Ok(())
+    }
+    /// `fmi2GetRealOutputDerivatives` for one output at the current communication point.
+    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
+    /// Advances the model from its time t by h (> 0).
+    fn do_step(&mut self, h: f64) -> Result<()>;
+    /// The first Real output that is not finite, with its value (None when all are finite).
+    fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
+        first_nonfinite_output(self)
+    }
+    /// Everything needed to continue bit-identically.
+    fn snapshot(&self) -> ModelSnapshot;
+    /// Restores a snapshot taken by the same kind of model (checked for consistency).
+    fn restore(&mut self, s: &ModelSnapshot) -> Result<()>;
+    /// Back to the defaults of a fresh instance.
+    fn reset(&mut self);
+    /// Test hook: the next `do_step` panics.
+    #[doc(hidden)]
+    fn arm_panic(&mut self) {}
+}
+
+/// The first Real output of `m`'s table whose value is not finite (or cannot be read).
+pub fn first_nonfinite_output<M: Model + ?Sized>(m: &M) -> Option<(&'static str, f64)> {
+    use crate::variables::{Causality, VarType};
+    m.table()
+        .vars()
+        .iter()
+        .filter(|v| v.causality == Causality::Output && v.ty == VarType::Real)
+        .find_map(|v| match m.get_real(v.vr) {
+            Ok(x) if x.is_finite() => None,
+            Ok(x) => Some((v.name, x)),
+            Err(_) => Some((v.name, f64::NAN)),
+        })
+}
+
+/// The order given to `fmi2GetRealOutputDerivatives` must be 1 or 2 (`maxOutputDerivativeOrder`).
+pub fn check_order(order: i32) -> Result<()> {
+    if order == 1 || order == 2 {
+        Ok(())
+    } else {
+        Err(Error::Fmi(format!(
+            "derivative order {order} not supported (1 or 2; maxOutputDerivativeOrder = 2)"
+        )))
+    }
+}
+
+/// Error for a value reference that does not exist in the model.
+#[cold]
+pub fn unknown_vr(vr: u32) -> Error {
+    Error::Fmi(format!("unknown value reference {vr}"))
+}
+
+/// Error for a value reference that is not a Real input of the model.
+#[cold]
+pub fn not_input(vr: u32) -> Error {
+    Error::Fmi(format!("value reference {vr} is not a Real input"))
+}
+
+/// Reads `n` reals from `r` at `*pos` (snapshot unpacking).
+pub fn take<'a>(r: &'a [f64], pos: &mut usize, n: usize) -> Result<&'a [f64]> {
+    if *pos + n > r.len() {
+        return Err(Error::Fmi("FMU state too short for this model".into()));
+    }
+    let s = &r[*pos..*pos + n];
+    *pos += n;
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_polynomial_advances_and_resets() {
+        let mut p = InputPoly::new(1.0);
+        p.set_derivative(1, 2.0).unwrap();
+        p.set_derivative(2, 4.0).unwrap();
+        assert_eq!(p.at(0.5), 1.0 + 1.0 + 0.5);
+        p.advance(0.5);
+        assert_eq!(p.value, 2.5);
+        assert_eq!(p.d1, Some(4.0));
+        assert_eq!(p.d2, Some(4.0));
+        assert!(!p.fresh);
+        // A value at a later communication point resets derivatives from an earlier one ...
+        p.set(7.0);
+        assert_eq!(p, InputPoly::new(7.0));
+        // ... but not those set at the current point, whatever the order of the calls.
+        p.set_derivative(1, 3.0).unwrap();
+        p.set(8.0);
+        assert_eq!((p.value, p.d1), (8.0, Some(3.0)));
+        assert!(p.set_derivative(3, 1.0).is_err());
+        let mut v = Vec::new();
+        p.pack(&mut v);
+        assert_eq!(InputPoly::unpack(&v).unwrap(), p);
+    }
+}

@@ -1,0 +1,31 @@
+//! # vbi-physics
+//!
+//! The physics of vehicle–bridge interaction, with no FMI and no I/O in it: the modal bridge, the
+//! sprung-mass vehicle, the moving force, a finite-element beam alternative, their monolithic
+//! coupling (the seed's eq. 6 generalised to N modes) and closed-form references.
+//!
+//! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`];
+//! [`VehicleParams`] and [`VehicleStepper`]; [`MovingForce`] and [`Motion`]; the FE beam
+//! [`FeBeam`] and its eigenmode form [`FeModes`]; the monolithic problems [`CoupledSystem`] and
+//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges).
+
+// Numerical kernels index several arrays in lock-step; range loops read best there.
+#![allow(clippy::needless_range_loop)]
+
+pub mod bridge;
+pub mod closed_form;
+pub mod coupled;
+pub mod fe_beam;
+pub mod fe_coupled;
+pub mod fe_modal;
+pub mod moving_force;
+pub mod sdof;
+pub mod vehicle;
+
+pub use bridge::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
+pub use coupled::{CoupledSystem, LoadModel, Outputs};
+pub use fe_beam::{FeBeam, FeDamping, FeOptions};
+pub use fe_coupled::FeCoupledSystem;
+pub use fe_modal::{FeModalStepper, FeModes};
+pub use moving_force::{Motion, MovingForce};
+pub use vehicle::{VehicleParams, VehicleStepper};

@@ -1,0 +1,320 @@
+//! Dormand–Prince 5(4) with adaptive step control and 4th-order dense output (as MATLAB's ode45).
+
+use super::{segments, Grid, OdeProblem, Segment};
+use vbi_core::{Error, Result};
+
+/// Tolerances and limits of [`integrate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+    /// Largest step (0 = no limit other than the segment).
+    pub h_max: f64,
+    /// Step budget for the whole integration.
+    pub max_steps: usize,
+}
+
+impl Default for Options {
+    /// ode45's defaults: rtol = 1e-3, atol = 1e-6.
+    fn default() -> Self {
+        Options {
+            rtol: 1e-3,
+            atol: 1e-6,
+            h_max: 0.0,
+            max_steps: 10_000_000,
+        }
+    }
+}
+
+/// Work counters of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    pub accepted: usize,
+    pub rejected: usize,
+    pub rhs_evaluations: usize,
+}
+
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+struct Work {
+    k: [Vec<f64>; 7],
+    ytmp: Vec<f64>,
+    ynew: Vec<f64>,
+    cont: [Vec<f64>; 5],
+}
+
+/// Integrates from `y0` at `grid.t0`, calling `observe(t, y)` at every grid point (dense output).
+pub fn integrate<P: OdeProblem + ?Sized>(
+    p: &P,
+    y0: &[f64],
+    grid: &Grid,
+    opts: &Options,
+    mut observe: impl FnMut(f64, &[f64]),
+) -> Result<(Vec<f64>, Stats)> {
+    let n = p.dim();
+    if y0.len() != n {
+        return Err(Error::Solver(format!(
+            "initial state has {} components, problem has {n}",
+            y0.len()
+        )));
+    }
+    if !(opts.rtol > 0.0 && opts.rtol.is_finite()) {
+        return Err(Error::param(
+            "rtol",
+            format!("must be > 0, got {}", opts.rtol),
+        ));
+    }
+    if !(opts.atol > 0.0 && opts.atol.is_finite()) {
+        return Err(Error::param(
+            "atol",
+            format!("must be > 0, got {}", opts.atol),
+        ));
+    }
+    let z = || vec![0.0; n];
+    let mut w = Work {
+        k: [z(), z(), z(), z(), z(), z(), z()],
+        ytmp: z(),
+        ynew: z(),
+        cont: [z(), z(), z(), z(), z()],
+    };
+    let mut stats = Stats::default();
+    let mut y = y0.to_vec();
+    observe(grid.t0, &y);
+    let mut next_out = 1usize;
+    let t_end = grid.t_end();
+    let mut h_prev: Option<f64> = None;
+    for seg in segments(grid.t0, t_end, &p.breakpoints()) {
+        let mut t = seg.a;
+        p.rhs(seg.clamp(t), &y, &mut w.k[0]);
+        stats.rhs_evaluations += 1;
+        let mut h = match h_prev {
+            Some(h) => h.min(seg.b - seg.a),
+            None => initial_step(p, &seg, t, &y, &mut w, opts),
+        };
+        while t < seg.b {
+            if stats.accepted + stats.rejected >= opts.max_steps {
+                return Err(Error::Solver(format!(
+                    "dopri5: step budget {} exhausted at t = {t}",
+                    opts.max_steps
+                )));
+            }
+            if opts.h_max > 0.0 {
+                h = h.min(opts.h_max);
+            }
+            let last = t + h >= seg.b - 1e-12 * (1.0 + seg.b.abs());
+            if last {
+                h = seg.b - t;
+            }
+            if h <= 1e-14 * (1.0 + t.abs()) {
+                return Err(Error::Solver(format!(
+                    "dopri5: step size underflow at t = {t}"
+                )));
+            }
+            let err = trial_step(p, &seg, t, h, &y, &mut w, opts);
+            stats.rhs_evaluations += 6;
+            if err <= 1.0 && err.is_finite() {
+                stats.accepted += 1;
+                let tn = if last { seg.b } else { t + h };
+                // Dense output for grid points in (t, tn].
+                build_dense(h, &y, &mut w);
+                while next_out <= grid.n && grid.t(next_out) <= tn + 1e-12 * (1.0 + tn.abs()) {
+                    let to = grid.t(next_out);
+                    if (to - tn).abs() <= 1e-12 * (1.0 + tn.abs()) {
+                        observe(to, &w.ynew);
+                    } else {
+                        let th = (to - t) / h;
+                        let th1 = 1.0 - th;
+                        for i in 0..n {
+                            w.ytmp[i] = w.cont[0][i]
+                                + th * (w.cont[1][i]
+                                    + th1
+                                        * (w.cont[2][i]
+                                            + th * (w.cont[3][i] + th1 * w.cont[4][i])));
+                        }
+                        observe(to, &w.ytmp);
+                    }
+                    next_out += 1;
+                }
+                y.copy_from_slice(&w.ynew);
+                let k6 = std::mem::take(&mut w.k[6]);
+                w.k[0].copy_from_slice(&k6);
+                w.k[6] = k6;
+                t = tn;
+                h_prev = Some(h);
+                let fac = (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
+                h *= fac;
+            } else {
+                stats.rejected += 1;
+                let fac = if err.is_finite() {
+                    (0.9 * err.powf(-0.2)).clamp(0.1, 0.9)
+                } else {
+                    0.1
+                };
+                h *= fac;
+            }
+        }
+    }
+    while next_out <= grid.n {
+        observe(grid.t(next_out), &y);
+        next_out += 1;
+    }
+    Ok((y, stats))
+}
+
+fn norm(y: &[f64], yn: &[f64], e: &[f64], opts: &Options) -> f64 {
+    let n = y.len().max(1);
+    let s: f64 = (0..y.len())
+        .map(|i| {
+            let sc = opts.atol + opts.rtol * y[i].abs().max(yn[i].abs());
+            (e[i] / sc).powi(2)
+        })
+        .sum();
+    (s / n as f64).sqrt()
+}
+
+fn initial_step<P: OdeProblem + ?Sized>(
+    p: &P,
+    seg: &Segment,
+    t: f64,
+    y: &[f64],
+    w: &mut Work,
+    opts: &Options,
+) -> f64 {
+    // Hairer, Nørsett & Wanner, Solving ODEs I, II.4 (starting step size).
+    let n = y.len();
+    let sc = |i: usize| opts.atol + opts.rtol * y[i].abs();
+    let d0 = (y
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (v / sc(i)).powi(2))
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    let d1 = (w.k[0]
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (v / sc(i)).powi(2))
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    let mut h0 = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    };
+    h0 = h0.min(seg.b - seg.a);
+    for i in 0..n {
+        w.ytmp[i] = y[i] + h0 * w.k[0][i];
+    }
+    p.rhs(seg.clamp(t + h0), &w.ytmp, &mut w.k[1]);
+    let d2 = ((0..n)
+        .map(|i| ((w.k[1][i] - w.k[0][i]) / sc(i)).powi(2))
+        .sum::<f64>()
+        / n as f64)
+        .sqrt()
+        / h0;
+    let h1 = if d1.max(d2) <= 1e-15 {
+        (h0 * 1e-3).max(1e-6)
+    } else {
+        (0.01 / d1.max(d2)).powf(0.2)
+    };
+    (100.0 * h0).min(h1).min(seg.b - seg.a)
+}
+
+fn trial_step<P: OdeProblem + ?Sized>(
+    p: &P,
+    seg: &Segment,
+    t: f64,
+    h: f64,
+    y: &[f64],
+    w: &mut Work,
+    opts: &Options,
+) -> f64 {
+    let n = y.len();
+    let Work { k, ytmp, ynew, .. } = w;
+    let [k1, k2, k3, k4, k5, k6, k7] = k;
+    for i in 0..n {
+        ytmp[i] = y[i] + h * A21 * k1[i];
+    }
+    p.rhs(seg.clamp(t + C2 * h), ytmp, k2);
+    for i in 0..n {
+        ytmp[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+    }
+    p.rhs(seg.clamp(t + C3 * h), ytmp, k3);
+    for i in 0..n {
+        ytmp[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+    }
+    p.rhs(seg.clamp(t + C4 * h), ytmp, k4);
+    for i in 0..n {
+        ytmp[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+    }
+    p.rhs(seg.clamp(t + C5 * h), ytmp, k5);
+    for i in 0..n {
+        ytmp[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+    }
+    p.rhs(seg.clamp(t + h), ytmp, k6);
+    for i in 0..n {
+        ynew[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+    }
+    p.rhs(seg.clamp(t + h), ynew, k7);
+    for i in 0..n {
+        ytmp[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+    }
+    norm(y, ynew, ytmp, opts)
+}
+
+fn build_dense(h: f64, y: &[f64], w: &mut Work) {
+    let Work { k, ynew, cont, .. } = w;
+    for i in 0..y.len() {
+        let ydiff = ynew[i] - y[i];
+        let bspl = h * k[0][i] - ydiff;
+        cont[0][i] = y[i];
+        cont[1][i] = ydiff;
+        cont[2][i] = bspl;
+        cont[3][i] = ydiff - h * k[6][i] - bspl;
+        cont[4][i] = h
+            * (D1 * k[0][i]
+                + D3 * k[2][i]
+                + D4 * k[3][i]
+                + D5 * k[4][i]
+                + D6 * k[5][i]
+                + D7 * k[6][i]);
+    }
+}
