@@ -10,6 +10,24 @@ use crate::physics::{
     Motion, VehicleParams,
 };
 
+/// A bridge gives its damping as `c` or `zeta` and its stiffness as `E`, `I` or `f1`, not both.
+fn check_exclusive_bridge_fields(bridge: &serde_json::Value) -> Result<()> {
+    let has = |k: &str| bridge.get(k).is_some_and(|v| !v.is_null());
+    if has("c") && has("zeta") {
+        return Err(Error::param(
+            "bridge.zeta",
+            "give either `c` (damping per unit length) or `zeta` (damping ratio), not both",
+        ));
+    }
+    if has("f1") && (has("E") || has("I")) {
+        return Err(Error::param(
+            "bridge.f1",
+            "give either `f1` or `E` and `I` (f1 sets EI = m (2 L² f1 / π)²), not both",
+        ));
+    }
+    Ok(())
+}
+
 /// The seed's three speeds (km/h).
 pub const SEED_SPEEDS_KMH: [f64; 3] = [5.0, 60.0, 160.0];
 
@@ -61,10 +79,22 @@ impl Scenario {
             path: path.into(),
             reason: format!("cannot read: {e}"),
         })?;
-        let sc: Scenario = serde_json::from_str(&text).map_err(|e| Error::File {
-            path: path.into(),
-            reason: format!("malformed scenario: {e}"),
-        })?;
+        Self::from_json(&text).map_err(|e| match e {
+            Error::Msg(reason) => Error::File {
+                path: path.into(),
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    /// Parses and validates a scenario from JSON text.
+    pub fn from_json(text: &str) -> Result<Self> {
+        let sc: Scenario = serde_json::from_str(text)
+            .map_err(|e| Error::Msg(format!("malformed scenario: {e}")))?;
+        if let Ok(v) = serde_json::from_str::<serde_json::Value>(text) {
+            check_exclusive_bridge_fields(&v["bridge"])?;
+        }
         sc.validate()?;
         Ok(sc)
     }
@@ -162,6 +192,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("Ee"), "{e}");
+    }
+
+    #[test]
+    fn damping_and_stiffness_are_each_given_one_way() {
+        let sc = Scenario::from_json(r#"{"bridge": {"zeta": 0.01, "f1": 5}}"#).unwrap();
+        assert_eq!((sc.bridge.zeta, sc.bridge.f1), (Some(0.01), Some(5.0)));
+        for (json, field) in [
+            (r#"{"bridge": {"c": 1000, "zeta": 0.01}}"#, "bridge.zeta"),
+            (r#"{"bridge": {"E": 2e11, "f1": 5}}"#, "bridge.f1"),
+            (r#"{"bridge": {"I": 0.1, "f1": 5}}"#, "bridge.f1"),
+            (r#"{"bridge": {"zeta": 1.2}}"#, "bridge.zeta"),
+        ] {
+            let e = Scenario::from_json(json).unwrap_err().to_string();
+            assert!(e.contains(field), "{json}: {e}");
+        }
     }
 
     #[test]

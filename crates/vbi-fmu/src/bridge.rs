@@ -264,7 +264,7 @@ impl ModalBackend {
 
     /// As [`ModalBackend::modal_derivatives`] with `p` = `shape_along(n, &path.x)` given.
     fn modal_derivatives_with(&self, n: usize, path: &ContactPath, p: &[f64; 4]) -> [f64; 5] {
-        let r = self.bridge.damping_rate();
+        let r = self.bridge.damping_rates()[n - 1];
         let w2 = self.bridge.omegas()[n - 1].powi(2);
         let lf = self.bridge.load_factor();
         let f = &path.f;
@@ -321,14 +321,13 @@ impl ModalBackend {
         f0: f64,
         shapes: &'a ShapeCache,
     ) -> impl Iterator<Item = (f64, f64, f64, f64, &'a [f64; 4])> + 'a {
-        let r = self.bridge.damping_rate();
         let lf = self.bridge.load_factor();
         self.q
             .iter()
             .zip(&self.qd)
             .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
-            .zip(shapes.p.iter())
-            .map(move |(((&q0, &q1), (&w, &phi)), p)| {
+            .zip(shapes.p.iter().zip(self.bridge.damping_rates()))
+            .map(move |(((&q0, &q1), (&w, &phi)), (p, &r))| {
                 let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
                 (q0, q1, q2, phi, p)
             })
@@ -853,6 +852,9 @@ impl Model for BridgeFmu {
             mass_per_length: head[4],
             damping: head[5],
             n_modes,
+            // The FMU has no `zeta` / `f1` parameters yet.
+            zeta: None,
+            f1: None,
         };
         let mut backend = Self::make_backend(&params, n_elements)?;
         let force = InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;

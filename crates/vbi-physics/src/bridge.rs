@@ -1,7 +1,9 @@
 //! Simply supported Euler–Bernoulli beam in modal (Bubnov–Galerkin) form with N sine modes.
 //!
-//! w(x,t) = Σ q_n(t) sin(nπx/L);  q̈_n + (c/m) q̇_n + ω_n² q_n = (2/(mL)) Σ_j F_j φ_n(x_j),
-//! ω_n = (nπ/L)² √(EI/m). A contact outside [0, L] is on rigid track: w = 0 and no load.
+//! w(x,t) = Σ q_n(t) sin(nπx/L);  q̈_n + r_n q̇_n + ω_n² q_n = (2/(mL)) Σ_j F_j φ_n(x_j),
+//! ω_n = (nπ/L)² √(EI/m), with the damping rate r_n = c/m (mass-proportional `c`, the seed's) or
+//! r_n = 2 ζ ω_n (one damping ratio `zeta` for every mode, as EN 1991-2 uses it). `f1` may replace
+//! E and I: EI = m (2 L² f1 / π)². A contact outside [0, L] is on rigid track: w = 0 and no load.
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -12,7 +14,8 @@ use vbi_core::{check_non_negative, check_positive, Error, Result};
 /// Largest number of modes accepted anywhere (FMU parameter `n_modes` included).
 pub const MAX_MODES: usize = 1000;
 
-/// Bridge parameters (SI). Field names in JSON follow the seed: `L`, `E`, `I`, `m`, `c`, `n_modes`.
+/// Bridge parameters (SI). Field names in JSON follow the seed: `L`, `E`, `I`, `m`, `c`, `n_modes`,
+/// plus `zeta` (replaces `c`) and `f1` (replaces `E` and `I`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeParams {
@@ -33,6 +36,12 @@ pub struct BridgeParams {
     pub damping: f64,
     /// Number of sine modes N (1 ..= [`MAX_MODES`]).
     pub n_modes: usize,
+    /// Damping ratio ζ of every mode (0 ≤ ζ < 1); when given, `c` is not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zeta: Option<f64>,
+    /// First natural frequency f1 (Hz); when given, EI = m (2 L² f1 / π)² and `E`, `I` are not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f1: Option<f64>,
 }
 
 impl Default for BridgeParams {
@@ -45,6 +54,8 @@ impl Default for BridgeParams {
             mass_per_length: 2971.0,
             damping: 1744.0,
             n_modes: 1,
+            zeta: None,
+            f1: None,
         }
     }
 }
@@ -57,6 +68,18 @@ impl BridgeParams {
         check_positive(&format!("{prefix}I"), self.second_moment)?;
         check_positive(&format!("{prefix}m"), self.mass_per_length)?;
         check_non_negative(&format!("{prefix}c"), self.damping)?;
+        if let Some(z) = self.zeta {
+            check_non_negative(&format!("{prefix}zeta"), z)?;
+            if z >= 1.0 {
+                return Err(Error::param(
+                    format!("{prefix}zeta"),
+                    format!("must be below 1 (a damping ratio; 0.01 is 1 %), got {z}"),
+                ));
+            }
+        }
+        if let Some(f) = self.f1 {
+            check_positive(&format!("{prefix}f1"), f)?;
+        }
         if self.n_modes < 1 || self.n_modes > MAX_MODES {
             return Err(Error::param(
                 format!("{prefix}n_modes"),
@@ -66,9 +89,28 @@ impl BridgeParams {
         Ok(())
     }
 
-    /// Bending stiffness EI (N·m²).
+    /// Bending stiffness EI (N·m²): E I, or m (2 L² f1 / π)² when `f1` is given.
     pub fn ei(&self) -> f64 {
-        self.youngs_modulus * self.second_moment
+        match self.f1 {
+            Some(f1) => {
+                let s = 2.0 * self.length * self.length * f1 / PI;
+                self.mass_per_length * s * s
+            }
+            None => self.youngs_modulus * self.second_moment,
+        }
+    }
+
+    /// Damping rate r_n of mode n (1-based) in q̈_n + r_n q̇_n + ω_n² q_n = …: c/m, or 2 ζ ω_n.
+    pub fn damping_rate(&self, n: usize) -> f64 {
+        match self.zeta {
+            Some(z) => 2.0 * z * self.omega(n),
+            None => self.damping / self.mass_per_length,
+        }
+    }
+
+    /// Damping ratio ζ_n of mode n (1-based): `zeta`, or c / (2 m ω_n).
+    pub fn damping_ratio(&self, n: usize) -> f64 {
+        self.damping_rate(n) / (2.0 * self.omega(n))
     }
 
     /// Natural circular frequency of mode n (1-based), rad/s.
@@ -95,6 +137,7 @@ pub struct PointLoad {
 pub struct ModalBridge {
     params: BridgeParams,
     omega: Vec<f64>,
+    rate: Vec<f64>,
     load_factor: f64,
 }
 
@@ -103,10 +146,14 @@ impl ModalBridge {
     pub fn new(params: BridgeParams) -> Result<Self> {
         params.validate("bridge.")?;
         let omega = (1..=params.n_modes).map(|n| params.omega(n)).collect();
+        let rate = (1..=params.n_modes)
+            .map(|n| params.damping_rate(n))
+            .collect();
         let load_factor = 2.0 / (params.mass_per_length * params.length);
         Ok(ModalBridge {
             params,
             omega,
+            rate,
             load_factor,
         })
     }
@@ -121,9 +168,10 @@ impl ModalBridge {
     pub fn omegas(&self) -> &[f64] {
         &self.omega
     }
-    /// c/m, the modal damping rate (2 ζ_n ω_n, the same for every mode).
-    pub fn damping_rate(&self) -> f64 {
-        self.params.damping / self.params.mass_per_length
+    /// Damping rates r_n = 2 ζ_n ω_n for n = 1..N (index 0 is mode 1): c/m for every mode, or
+    /// 2 ζ ω_n.
+    pub fn damping_rates(&self) -> &[f64] {
+        &self.rate
     }
     /// 2/(mL): modal load per unit of force times mode shape.
     pub fn load_factor(&self) -> f64 {
@@ -191,9 +239,8 @@ impl ModalBridge {
 
     /// Modal accelerations q̈ for state (q, q̇) under `loads`.
     pub fn modal_accelerations(&self, q: &[f64], qd: &[f64], loads: &[PointLoad], qdd: &mut [f64]) {
-        let r = self.damping_rate();
         for n in 0..q.len() {
-            qdd[n] = -r * qd[n] - self.omega[n] * self.omega[n] * q[n];
+            qdd[n] = -self.rate[n] * qd[n] - self.omega[n] * self.omega[n] * q[n];
         }
         for l in loads {
             self.add_modal_load(*l, qdd);
@@ -204,9 +251,10 @@ impl ModalBridge {
     pub fn oscillators(&self) -> Vec<Oscillator> {
         self.omega
             .iter()
-            .map(|w| Oscillator {
+            .zip(&self.rate)
+            .map(|(w, r)| Oscillator {
                 omega0_sq: w * w,
-                a: 0.5 * self.damping_rate(),
+                a: 0.5 * r,
             })
             .collect()
     }
@@ -408,6 +456,58 @@ pub(crate) fn find_crossing(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn f1_sets_the_first_frequency_and_zeta_the_ratio_of_every_mode() {
+        // The EN 1991-2 sweep bridge of the sweep issue: L = 15 m, m = 20 t/m, f1 = 6 Hz, ζ = 1.35 %.
+        let p = BridgeParams {
+            length: 15.0,
+            mass_per_length: 20_000.0,
+            f1: Some(6.0),
+            zeta: Some(0.0135),
+            n_modes: 3,
+            ..Default::default()
+        };
+        p.validate("").unwrap();
+        for n in 1..=3 {
+            let f = p.omega(n) / (2.0 * PI);
+            assert!(
+                (f - 6.0 * (n * n) as f64).abs() < 1e-12 * f,
+                "mode {n}: {f} Hz"
+            );
+            assert!((p.damping_ratio(n) - 0.0135).abs() < 1e-15);
+        }
+        let b = ModalBridge::new(p.clone()).unwrap();
+        assert!((b.damping_rates()[2] - 2.0 * 0.0135 * p.omega(3)).abs() < 1e-12);
+        // Without zeta the seed's mass-proportional c: ζ_n = c / (2 m ω_n) falls with the mode
+        // (seed Table 1: ζ_1 ≈ 1.13 % from c = 1744 N s/m², m = 2971 kg/m, f1 = 4.137 Hz).
+        let seed = BridgeParams::default();
+        let z1 = seed.damping_ratio(1);
+        assert!((z1 - 1744.0 / (2.0 * 2971.0 * seed.omega(1))).abs() < 1e-15);
+        assert!((0.0112..0.0114).contains(&z1), "{z1}");
+        assert!((seed.damping_ratio(2) - z1 / 4.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_damping_ratio_of_one_or_more_is_refused() {
+        for z in [1.0, 1.5, -0.1, f64::NAN] {
+            let p = BridgeParams {
+                zeta: Some(z),
+                ..Default::default()
+            };
+            let e = p.validate("bridge.").unwrap_err().to_string();
+            assert!(e.contains("bridge.zeta"), "{z}: {e}");
+        }
+        let p = BridgeParams {
+            f1: Some(0.0),
+            ..Default::default()
+        };
+        assert!(p
+            .validate("bridge.")
+            .unwrap_err()
+            .to_string()
+            .contains("bridge.f1"));
+    }
 
     #[test]
     fn seed_frequency_and_static_values() {

@@ -183,7 +183,7 @@ impl DenseSecondOrder for CoupledSystem {
         let x = self.motion.x(t);
         let v = self.motion.speed;
         let lf = self.bridge.load_factor();
-        let r = self.bridge.damping_rate();
+        let r = self.bridge.damping_rates();
         let shapes: Vec<(f64, f64)> = (1..=n)
             .map(|j| {
                 let (s, ds, _) = self.bridge.shape(j, x);
@@ -192,7 +192,7 @@ impl DenseSecondOrder for CoupledSystem {
             .collect();
         for i in 0..n {
             m[(i, i)] = 1.0;
-            c[(i, i)] = r;
+            c[(i, i)] = r[i];
             k[(i, i)] = self.bridge.omegas()[i].powi(2);
         }
         match &self.load {

@@ -18,7 +18,9 @@ pub const MAX_ELEMENTS: usize = 100_000;
 /// How the FE bridge is damped.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum FeDamping {
-    /// C = (c/m) M: every mode has the modal model's damping rate c/m (seed Table 1's c).
+    /// The bridge's own damping: C = (c/m) M, every mode with the modal model's damping rate c/m
+    /// (seed Table 1's c); when the bridge gives `zeta` instead, Rayleigh damping with that ratio at
+    /// the first mode and at mode max(2, n_modes) (the ratio is exact at those two, lower between).
     #[default]
     MassProportional,
     /// C = α M + β K with damping ratios ζ_1, ζ_2 at frequencies f_1, f_2 (Hz).
@@ -29,7 +31,17 @@ impl FeDamping {
     /// (α, β) of C = α M + β K for a beam of parameters `p`.
     pub fn coefficients(&self, p: &BridgeParams) -> Result<(f64, f64)> {
         match *self {
-            FeDamping::MassProportional => Ok((p.damping / p.mass_per_length, 0.0)),
+            FeDamping::MassProportional => match p.zeta {
+                None => Ok((p.damping / p.mass_per_length, 0.0)),
+                Some(z) => {
+                    let f = |n: usize| p.omega(n) / (2.0 * PI);
+                    FeDamping::Rayleigh {
+                        zeta: [z, z],
+                        freq_hz: [f(1), f(p.n_modes.max(2))],
+                    }
+                    .coefficients(p)
+                }
+            },
             FeDamping::Rayleigh { zeta, freq_hz } => {
                 for i in 0..2 {
                     check_non_negative(&format!("rayleigh.zeta{}", i + 1), zeta[i])?;
