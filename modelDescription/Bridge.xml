@@ -34,6 +34,9 @@
     <Unit name="m/s2">
       <BaseUnit m="1" s="-2"/>
     </Unit>
+    <Unit name="Hz">
+      <BaseUnit s="-1"/>
+    </Unit>
     <Unit name="m4">
       <BaseUnit m="4"/>
     </Unit>
@@ -63,11 +66,11 @@
       <Real unit="m" start="30.0"/>
     </ScalarVariable>
     <!-- index 2 -->
-    <ScalarVariable name="E" valueReference="1" causality="parameter" variability="fixed" initial="exact" description="Young&apos;s modulus">
+    <ScalarVariable name="E" valueReference="1" causality="parameter" variability="fixed" initial="exact" description="Young&apos;s modulus (not used when f1 &gt; 0)">
       <Real unit="Pa" start="205000000000.0"/>
     </ScalarVariable>
     <!-- index 3 -->
-    <ScalarVariable name="I" valueReference="2" causality="parameter" variability="fixed" initial="exact" description="Second moment of area">
+    <ScalarVariable name="I" valueReference="2" causality="parameter" variability="fixed" initial="exact" description="Second moment of area (not used when f1 &gt; 0)">
       <Real unit="m4" start="0.08143"/>
     </ScalarVariable>
     <!-- index 4 -->
@@ -75,64 +78,72 @@
       <Real unit="kg/m" start="2971.0"/>
     </ScalarVariable>
     <!-- index 5 -->
-    <ScalarVariable name="c" valueReference="4" causality="parameter" variability="fixed" initial="exact" description="Viscous damping per unit length (mass proportional)">
+    <ScalarVariable name="c" valueReference="4" causality="parameter" variability="fixed" initial="exact" description="Viscous damping per unit length (mass proportional); set it to 0 to damp by zeta instead">
       <Real unit="N.s/m2" start="1744.0"/>
     </ScalarVariable>
     <!-- index 6 -->
+    <ScalarVariable name="zeta" valueReference="7" causality="parameter" variability="fixed" initial="exact" description="Damping ratio of every mode, 0 &lt;= zeta &lt; 1 (EN 1991-2); 0: not used (damping by c). zeta &gt; 0 needs c = 0: giving both is an error">
+      <Real start="0.0"/>
+    </ScalarVariable>
+    <!-- index 7 -->
+    <ScalarVariable name="f1" valueReference="8" causality="parameter" variability="fixed" initial="exact" description="First natural frequency; 0: not used (EI = E I). f1 &gt; 0 sets EI = m (2 L^2 f1 / pi)^2 in place of E and I">
+      <Real unit="Hz" start="0.0"/>
+    </ScalarVariable>
+    <!-- index 8 -->
     <ScalarVariable name="n_modes" valueReference="5" causality="parameter" variability="fixed" initial="exact" description="Number of sine modes N (1..1000)">
       <Integer min="1" max="1000" start="1"/>
     </ScalarVariable>
-    <!-- index 7 -->
+    <!-- index 9 -->
     <ScalarVariable name="n_elements" valueReference="6" causality="parameter" variability="fixed" initial="exact" description="0: modal beam (n_modes sine modes); 2..1000: finite-element beam of that many cubic Hermite elements, all its eigenmodes advanced exactly (n_modes ignored)">
       <Integer min="0" max="1000" start="0"/>
     </ScalarVariable>
-    <!-- index 8 -->
+    <!-- index 10 -->
     <ScalarVariable name="contact.F" valueReference="10" causality="input" variability="continuous" description="Contact force on the beam, positive downward">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <!-- index 9 -->
+    <!-- index 11 -->
     <ScalarVariable name="contact.x" valueReference="11" causality="input" variability="continuous" description="Contact position along the track (on the span for 0 &lt;= x &lt;= L)">
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
-    <!-- index 10 -->
+    <!-- index 12 -->
     <ScalarVariable name="contact.vx" valueReference="12" causality="input" variability="continuous" description="Contact speed along the track (moves contact.x within a step)">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <!-- index 11 -->
+    <!-- index 13 -->
     <ScalarVariable name="contact.w" valueReference="20" causality="output" variability="continuous" initial="calculated" description="Beam deflection at the contact, positive downward (0 off the span)">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 12 -->
+    <!-- index 14 -->
     <ScalarVariable name="contact.v" valueReference="21" causality="output" variability="continuous" initial="calculated" description="Total time derivative of the deflection seen by the moving contact">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 13 -->
+    <!-- index 15 -->
     <ScalarVariable name="midspan.w" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Midspan deflection">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 14 -->
+    <!-- index 16 -->
     <ScalarVariable name="midspan.a" valueReference="23" causality="output" variability="continuous" initial="calculated" description="Midspan acceleration">
       <Real unit="m/s2"/>
     </ScalarVariable>
-    <!-- index 15 -->
+    <!-- index 17 -->
     <ScalarVariable name="midspan.v" valueReference="24" causality="output" variability="continuous" initial="calculated" description="Midspan velocity">
       <Real unit="m/s"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="11" dependencies="9"/>
-      <Unknown index="12" dependencies="9 10"/>
-      <Unknown index="13" dependencies=""/>
-      <Unknown index="14" dependencies="8 9"/>
+      <Unknown index="13" dependencies="11"/>
+      <Unknown index="14" dependencies="11 12"/>
       <Unknown index="15" dependencies=""/>
+      <Unknown index="16" dependencies="10 11"/>
+      <Unknown index="17" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="11"/>
-      <Unknown index="12"/>
       <Unknown index="13"/>
       <Unknown index="14"/>
       <Unknown index="15"/>
+      <Unknown index="16"/>
+      <Unknown index="17"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,11 +1,14 @@
-//! Packaging of the three FMUs: `Bridge.fmu`, `Vehicle.fmu`, `MovingForce.fmu`, each a deflate zip
-//! (no ZIP64) with `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so` (the one
-//! cdylib of this crate, which dispatches on the GUID) and `documentation/index.html`.
+//! Packaging of the FMUs: `Bridge.fmu`, `Vehicle.fmu`, `MovingForce.fmu` (and `Bridge<K>.fmu` of a
+//! K-contact Bridge), each a deflate zip (no ZIP64) with `modelDescription.xml`,
+//! `binaries/linux64/<modelIdentifier>.so` (the one cdylib of the FMU crate, which dispatches on
+//! the GUID) and `documentation/index.html`.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::fmi2::bridge::MAX_CONTACTS;
+use crate::fmi2::instance::Contacts;
 use crate::fmi2::variables::Causality;
 use crate::fmi2::xml::{escape, model_description, model_summary};
 use crate::fmi2::ModelKind;
@@ -65,28 +68,35 @@ pub fn find_cdylib() -> Result<PathBuf> {
 /// The equations of each model, as HTML.
 fn equations(kind: ModelKind) -> &'static str {
     match kind {
-        ModelKind::Bridge => {
+        ModelKind::Bridge(_) => {
             "<p>Simply supported Euler&ndash;Bernoulli beam of span L, modal (Bubnov&ndash;Galerkin) form \
-             with N = <code>n_modes</code> sine modes; displacements and forces positive downward:</p>\
+             with N = <code>n_modes</code> sine modes, under K moving contacts (one: <code>contact.F</code>, \
+             <code>contact.x</code>, <code>contact.vx</code> &rarr; <code>contact.w</code>, <code>contact.v</code>; \
+             K &gt; 1: <code>contact[k].F</code> &hellip; <code>contact[k].v</code>, k = 1..K); displacements \
+             and forces positive downward:</p>\
              <pre>w(x,t) = &Sigma;<sub>n=1..N</sub> q<sub>n</sub>(t) sin(n&pi;x/L)\n\
-q&#776;<sub>n</sub> + (c/m) q&#775;<sub>n</sub> + &omega;<sub>n</sub>&sup2; q<sub>n</sub> = (2/(mL)) F(t) sin(n&pi;x<sub>c</sub>(t)/L),   0 &le; x<sub>c</sub> &le; L\n\
-&omega;<sub>n</sub> = (n&pi;/L)&sup2; &radic;(EI/m)\n\
-contact.w = w(x<sub>c</sub>),  contact.v = &Sigma; (q&#775;<sub>n</sub> &phi;<sub>n</sub>(x<sub>c</sub>) + q<sub>n</sub> &phi;'<sub>n</sub>(x<sub>c</sub>) &#7819;<sub>c</sub>)</pre>\
+q&#776;<sub>n</sub> + r<sub>n</sub> q&#775;<sub>n</sub> + &omega;<sub>n</sub>&sup2; q<sub>n</sub> = (2/(mL)) &Sigma;<sub>k</sub> F<sub>k</sub>(t) sin(n&pi;x<sub>k</sub>(t)/L)   (contacts with 0 &le; x<sub>k</sub> &le; L)\n\
+&omega;<sub>n</sub> = (n&pi;/L)&sup2; &radic;(EI/m),   EI = E I, or m (2 L&sup2; f1 / &pi;)&sup2; when f1 &gt; 0\n\
+r<sub>n</sub> = c/m, or 2 &zeta; &omega;<sub>n</sub> when zeta &gt; 0 (then c must be 0: giving both is an error)\n\
+contact.w = w(x<sub>k</sub>),  contact.v = &Sigma; (q&#775;<sub>n</sub> &phi;<sub>n</sub>(x<sub>k</sub>) + q<sub>n</sub> &phi;'<sub>n</sub>(x<sub>k</sub>) &#7819;<sub>k</sub>)</pre>\
              <p>A contact outside [0, L] is on rigid track: it sees w = 0 and loads nothing. Each mode is \
              advanced by its exact step (the load is interpolated at Gauss nodes of short sub-steps, split \
-             where the contact enters or leaves the span), so the FMU's own error is at round-off level.</p>\
+             where a contact enters or leaves the span), so the FMU's own error is at round-off level. A \
+             step that would need more than 1e8 sub-step updates (a huge step, a contact speed far beyond \
+             any vehicle) is refused with fmi2Error and a log line naming the value.</p>\
              <p>With <code>n_elements</code> = N &ge; 2 the beam is instead a finite-element model: N cubic \
-             Hermite elements (w and &theta; = w' per node), consistent mass M, stiffness K, damping C = (c/m) M, \
+             Hermite elements (w and &theta; = w' per node), consistent mass M, stiffness K, damping C = (c/m) M \
+             (Rayleigh damping of ratio zeta at modes 1 and max(2, n_modes) when zeta &gt; 0), \
              w = 0 at both supports. Its 2N M-orthonormal eigenmodes &Phi;<sub>n</sub> stay uncoupled under this \
-             damping, <pre>q&#776;<sub>n</sub> + (c/m) q&#775;<sub>n</sub> + &omega;<sub>n</sub>&sup2; q<sub>n</sub> = \
-&phi;<sub>n</sub>(x<sub>c</sub>) F(t),   &phi;<sub>n</sub>(x) = &Phi;<sub>n</sub>&#7488; N(x)  (Hermite shape functions N)</pre> \
-             and all of them are advanced by the same exact step (sub-steps also split where the contact \
+             damping, <pre>q&#776;<sub>n</sub> + r<sub>n</sub> q&#775;<sub>n</sub> + &omega;<sub>n</sub>&sup2; q<sub>n</sub> = \
+&Sigma;<sub>k</sub> &phi;<sub>n</sub>(x<sub>k</sub>) F<sub>k</sub>(t),   &phi;<sub>n</sub>(x) = &Phi;<sub>n</sub>&#7488; N(x)  (Hermite shape functions N)</pre> \
+             and all of them are advanced by the same exact step (sub-steps also split where a contact \
              crosses a node), so this FMU is the FE model itself with no time-discretisation error. \
              <code>n_modes</code> is then ignored; <code>midspan.w</code> is w(L/2) interpolated by N.</p>\
              <p>Inputs over a communication step: u(t+&tau;) = u<sub>0</sub> + u<sub>1</sub>&tau; + u<sub>2</sub>&tau;&sup2;/2 \
              with u<sub>1</sub>, u<sub>2</sub> from <code>fmi2SetRealInputDerivatives</code> (held constant when \
              none were set; an <code>fmi2SetReal</code> at a later communication point resets derivatives set at an earlier one). Without derivatives of \
-             <code>contact.x</code>, the contact moves at <code>contact.vx</code> within the step. \
+             its position, a contact moves at its speed input within the step. \
              <code>fmi2GetRealOutputDerivatives</code> gives orders 1 and 2 of every output.</p>"
         }
         ModelKind::Vehicle => {
@@ -138,7 +148,7 @@ pub fn documentation_html(kind: ModelKind) -> String {
          GUID <code>{guid}</code>.</p>\n<h2>Equations</h2>\n{eq}\n<h2>Variables</h2>\n<table>\n\
          <tr><th>name</th><th>value reference</th><th>causality</th><th>variability</th><th>unit</th>\
          <th>start</th><th>direct dependencies</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
-        id = kind.identifier(),
+        id = kind.file_stem(),
         summary = escape(model_summary(kind)),
         ver = env!("CARGO_PKG_VERSION"),
         guid = kind.guid(),
@@ -146,9 +156,10 @@ pub fn documentation_html(kind: ModelKind) -> String {
     )
 }
 
-/// Writes one FMU for `kind` with the shared library bytes `so` into `out_dir`.
+/// Writes one FMU for `kind` with the shared library bytes `so` into `out_dir`, named after
+/// [`ModelKind::file_stem`] (`Bridge.fmu`, `Bridge4.fmu` for 4 contacts, `Vehicle.fmu`, …).
 pub fn build_fmu(kind: ModelKind, so: &[u8], out_dir: &Path) -> Result<PathBuf> {
-    let path = out_dir.join(format!("{}.fmu", kind.identifier()));
+    let path = out_dir.join(format!("{}.fmu", kind.file_stem()));
     let file = std::fs::File::create(&path)
         .map_err(|e| Error::io(format!("create {}", path.display()), e))?;
     let mut zip = zip::ZipWriter::new(file);
@@ -181,13 +192,54 @@ pub fn build_fmu(kind: ModelKind, so: &[u8], out_dir: &Path) -> Result<PathBuf> 
 /// Writes `Bridge.fmu`, `Vehicle.fmu` and `MovingForce.fmu` into `out_dir` (created if needed),
 /// with the cdylib found by [`find_cdylib`]; returns the paths written.
 pub fn build_fmus(out_dir: &Path) -> Result<Vec<PathBuf>> {
+    build_fmus_of(&ModelKind::ALL, out_dir)
+}
+
+/// Writes the FMU of each of `kinds` into `out_dir` (created if needed), with the cdylib found by
+/// [`find_cdylib`]; returns the paths written.
+pub fn build_fmus_of(kinds: &[ModelKind], out_dir: &Path) -> Result<Vec<PathBuf>> {
     let so_path = find_cdylib()?;
     let so =
         std::fs::read(&so_path).map_err(|e| Error::io(format!("read {}", so_path.display()), e))?;
     std::fs::create_dir_all(out_dir)
         .map_err(|e| Error::io(format!("create {}", out_dir.display()), e))?;
-    ModelKind::ALL
+    kinds.iter().map(|&k| build_fmu(k, &so, out_dir)).collect()
+}
+
+/// The FMUs of `vbi fmu build --contacts K`: the three of DESIGN.md §2 and, for K > 1, the Bridge
+/// with K contacts (`Bridge<K>.fmu`); an error naming `--contacts` outside 1..=64.
+pub fn fmu_set(contacts: usize) -> Result<Vec<ModelKind>> {
+    let c = Contacts::new(contacts).map_err(|_| {
+        Error::param(
+            "--contacts",
+            format!("must be in 1..={MAX_CONTACTS} (contacts of the Bridge), got {contacts}"),
+        )
+    })?;
+    let mut kinds = ModelKind::ALL.to_vec();
+    if c.get() > 1 {
+        kinds.push(ModelKind::Bridge(c));
+    }
+    Ok(kinds)
+}
+
+/// The models whose modelDescription.xml is checked in under `modelDescription/` (and written by
+/// `vbi fmu xml`): the three FMUs and the 4-contact Bridge (`Bridge4.xml`).
+pub fn checked_in_models() -> Vec<ModelKind> {
+    let mut kinds = ModelKind::ALL.to_vec();
+    kinds.extend(Contacts::new(4).ok().map(ModelKind::Bridge));
+    kinds
+}
+
+/// Writes `<file stem>.xml` of each of `kinds` into `dir` (created if needed).
+pub fn write_xml(kinds: &[ModelKind], dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(format!("create {}", dir.display()), e))?;
+    kinds
         .iter()
-        .map(|&k| build_fmu(k, &so, out_dir))
+        .map(|&k| {
+            let p = dir.join(format!("{}.xml", k.file_stem()));
+            std::fs::write(&p, model_description(k))
+                .map_err(|e| Error::io(format!("write {}", p.display()), e))?;
+            Ok(p)
+        })
         .collect()
 }

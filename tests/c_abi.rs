@@ -83,7 +83,8 @@ fn c_program_loads_the_library_and_reproduces_fryba() {
                     st.advance(modes, q, qd, 0.005, |s| PointLoad {
                         x: v * (t0 + s),
                         force,
-                    });
+                    })
+                    .unwrap();
                     modes.deflection(q, 15.0)
                 }
             };

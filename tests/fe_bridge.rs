@@ -284,7 +284,8 @@ fn crossing(m: &FeModes, h: f64, steps: usize) -> Vec<f64> {
         st.advance(m, &mut q, &mut qd, h, |s| PointLoad {
             x: v * (t + s),
             force: p,
-        });
+        })
+        .unwrap();
         out.push(m.deflection(&q, 15.0));
     }
     out

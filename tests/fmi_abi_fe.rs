@@ -41,7 +41,8 @@ fn normal_sequence_is_the_fe_model_and_close_to_fryba() {
         st.advance(&modes, &mut q, &mut qd, h, |s| PointLoad {
             x: V * (t0 + s),
             force: P,
-        });
+        })
+        .unwrap();
         t = (k + 1) as f64 * h;
         let w = f.real(b::VR_MID_W);
         e_model = e_model.max((w - modes.deflection(&q, 15.0)).abs());
@@ -137,7 +138,8 @@ fn fe_input_derivatives_drive_the_load_polynomial() {
     st.advance(&modes, &mut q, &mut qd, 0.1, |s| PointLoad {
         x: V * s,
         force: P * s / 0.1,
-    });
+    })
+    .unwrap();
     let w = modes.deflection(&q, 15.0);
     assert!((ramp.real(b::VR_MID_W) - w).abs() < 1e-12 * w.abs(), "{w}");
     assert!(w > 0.0);

@@ -72,9 +72,11 @@ fn input_derivatives_drive_the_step_and_match_the_exact_vehicle() {
         *o = s.get_real_by_name(n).unwrap();
     }
     let (mut u, mut ud) = (0.0, 0.0);
-    VehicleStepper::new(&p).advance(&mut u, &mut ud, h, |t| {
-        (a + b * t + 0.5 * c * t * t, b + c * t)
-    });
+    VehicleStepper::new(&p)
+        .advance(&mut u, &mut ud, h, |t| {
+            (a + b * t + 0.5 * c * t * t, b + c * t)
+        })
+        .unwrap();
     let w1 = a + b * h + 0.5 * c * h * h;
     let v1 = b + c * h;
     assert!(

@@ -1,15 +1,22 @@
-//! The Bridge FMU: a simply supported beam under one moving contact (inputs `contact.F`, `contact.x`,
-//! `contact.vx`), with pluggable physics behind [`BridgeBackend`] (today the exact modal backend
-//! over [`vbi_physics::ModalBridge`]; an FE beam can be added as a second backend).
+//! The Bridge FMU: a simply supported beam under K moving contacts (K = 1..=[`MAX_CONTACTS`]):
+//! its variable table and the glue over [`vbi_physics::BridgeDynamics`] (the modal beam, or the
+//! FE beam when `n_elements` ≥ 2).
+//!
+//! One contact has the inputs `contact.F`, `contact.x`, `contact.vx` and the outputs `contact.w`,
+//! `contact.v`; K > 1 contacts have `contact[k].F` … `contact[k].v`, k = 1..K (FMI 2.0 structured
+//! names). Every Bridge has `midspan.w`, `midspan.v`, `midspan.a`.
 
-use std::cell::{Cell, OnceCell, RefCell};
-use std::f64::consts::PI;
+use std::cell::RefCell;
+use std::sync::OnceLock;
 
-use crate::model::{check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot};
-use crate::variables::{Table, Variable};
-use vbi_core::{check_non_negative, check_positive, Error, Result};
+use crate::adapter::{Ctx, Glue, Layout, Mask, Params, TableModel};
+use crate::model::InputPoly;
+use crate::variables::{contact_name, intern, leak_names, leak_table, Check, Table, Variable};
+use vbi_core::{Error, Result};
 use vbi_physics::fe_modal::MAX_MODAL_ELEMENTS;
-use vbi_physics::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
+use vbi_physics::{
+    bridge_dynamics, AnyDynamics, BridgeDynamics, BridgeParams, ContactPath, MAX_MODES,
+};
 
 pub const VR_L: u32 = 0;
 pub const VR_E: u32 = 1;
@@ -18,6 +25,9 @@ pub const VR_M: u32 = 3;
 pub const VR_C: u32 = 4;
 pub const VR_N_MODES: u32 = 5;
 pub const VR_N_ELEMENTS: u32 = 6;
+pub const VR_ZETA: u32 = 7;
+pub const VR_F1: u32 = 8;
+/// Inputs and outputs of the one-contact Bridge.
 pub const VR_F: u32 = 10;
 pub const VR_X: u32 = 11;
 pub const VR_VX: u32 = 12;
@@ -27,19 +37,65 @@ pub const VR_MID_W: u32 = 22;
 pub const VR_MID_A: u32 = 23;
 pub const VR_MID_V: u32 = 24;
 
-/// The Bridge's variables (DESIGN.md §2, plus `midspan.v`).
-pub static VARIABLES: &[Variable] = &[
-    Variable::param("L", VR_L, "m", 30.0, "Span length"),
-    Variable::param("E", VR_E, "Pa", 205.0e9, "Young's modulus"),
-    Variable::param("I", VR_I, "m4", 0.08143, "Second moment of area"),
-    Variable::param("m", VR_M, "kg/m", 2971.0, "Mass per unit length"),
+/// Most contacts a Bridge FMU carries.
+pub const MAX_CONTACTS: usize = 64;
+
+/// Value references of contact k (1-based) of a Bridge with `n` contacts: `[F, x, vx, w, v]`
+/// (one contact: 10, 11, 12, 20, 21; several: 1000 + 10 (k − 1) + 0..4).
+pub fn contact_vrs(n: usize, k: usize) -> [u32; 5] {
+    if n == 1 {
+        return [VR_F, VR_X, VR_VX, VR_W, VR_V];
+    }
+    let b = 1000 + 10 * (k as u32 - 1);
+    [b, b + 1, b + 2, b + 3, b + 4]
+}
+
+/// The Bridge's parameters (DESIGN.md §2, plus `n_elements`, `zeta`, `f1`).
+static PARAMETERS: &[Variable] = &[
+    Variable::param("L", VR_L, "m", 30.0, "Span length").checked(Check::Positive),
+    Variable::param(
+        "E",
+        VR_E,
+        "Pa",
+        205.0e9,
+        "Young's modulus (not used when f1 > 0)",
+    )
+    .checked(Check::Positive),
+    Variable::param(
+        "I",
+        VR_I,
+        "m4",
+        0.08143,
+        "Second moment of area (not used when f1 > 0)",
+    )
+    .checked(Check::Positive),
+    Variable::param("m", VR_M, "kg/m", 2971.0, "Mass per unit length").checked(Check::Positive),
     Variable::param(
         "c",
         VR_C,
         "N.s/m2",
         1744.0,
-        "Viscous damping per unit length (mass proportional)",
-    ),
+        "Viscous damping per unit length (mass proportional); set it to 0 to damp by zeta instead",
+    )
+    .checked(Check::NonNegative),
+    Variable::param(
+        "zeta",
+        VR_ZETA,
+        "",
+        0.0,
+        "Damping ratio of every mode, 0 <= zeta < 1 (EN 1991-2); 0: not used (damping by c). \
+         zeta > 0 needs c = 0: giving both is an error",
+    )
+    .checked(Check::Ratio),
+    Variable::param(
+        "f1",
+        VR_F1,
+        "Hz",
+        0.0,
+        "First natural frequency; 0: not used (EI = E I). f1 > 0 sets EI = m (2 L^2 f1 / pi)^2 \
+         in place of E and I",
+    )
+    .checked(Check::NonNegative),
     Variable::param(
         "n_modes",
         VR_N_MODES,
@@ -58,848 +114,334 @@ pub static VARIABLES: &[Variable] = &[
     )
     .integer()
     .bounds(Some(0.0), Some(MAX_MODAL_ELEMENTS as f64)),
-    Variable::input(
-        "contact.F",
-        VR_F,
-        "N",
-        0.0,
-        "Contact force on the beam, positive downward",
-    ),
-    Variable::input(
-        "contact.x",
-        VR_X,
-        "m",
-        0.0,
-        "Contact position along the track (on the span for 0 <= x <= L)",
-    ),
-    Variable::input(
-        "contact.vx",
-        VR_VX,
-        "m/s",
-        0.0,
-        "Contact speed along the track (moves contact.x within a step)",
-    ),
-    Variable::output(
-        "contact.w",
-        VR_W,
-        "m",
-        "Beam deflection at the contact, positive downward (0 off the span)",
-        &["contact.x"],
-    ),
-    Variable::output(
-        "contact.v",
-        VR_V,
-        "m/s",
-        "Total time derivative of the deflection seen by the moving contact",
-        &["contact.x", "contact.vx"],
-    ),
-    Variable::output("midspan.w", VR_MID_W, "m", "Midspan deflection", &[]),
-    Variable::output(
-        "midspan.a",
-        VR_MID_A,
-        "m/s2",
-        "Midspan acceleration",
-        &["contact.F", "contact.x"],
-    ),
-    Variable::output("midspan.v", VR_MID_V, "m/s", "Midspan velocity", &[]),
 ];
 
-/// The motion and force of the contact over a step, as Taylor coefficients at the step start.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ContactPath {
-    /// x, ẋ, ẍ.
-    pub x: [f64; 3],
-    /// F, Ḟ, F̈.
-    pub f: [f64; 3],
+/// The rows of the `n`-contact Bridge: parameters, the contacts' inputs, their outputs, midspan.
+fn rows(n: usize) -> Vec<Variable> {
+    let mut v = PARAMETERS.to_vec();
+    for k in 1..=n {
+        let [f, x, vx, _, _] = contact_vrs(n, k);
+        v.extend([
+            Variable::input(
+                contact_name(n, k, "F"),
+                f,
+                "N",
+                0.0,
+                "Contact force on the beam, positive downward",
+            ),
+            Variable::input(
+                contact_name(n, k, "x"),
+                x,
+                "m",
+                0.0,
+                "Contact position along the track (on the span for 0 <= x <= L)",
+            ),
+            Variable::input(
+                contact_name(n, k, "vx"),
+                vx,
+                "m/s",
+                0.0,
+                intern(format!(
+                    "Contact speed along the track (moves {} within a step)",
+                    contact_name(n, k, "x")
+                )),
+            ),
+        ]);
+    }
+    for k in 1..=n {
+        let [_, _, _, w, wd] = contact_vrs(n, k);
+        let (x, vx) = (contact_name(n, k, "x"), contact_name(n, k, "vx"));
+        v.extend([
+            Variable::output(
+                contact_name(n, k, "w"),
+                w,
+                "m",
+                "Beam deflection at the contact, positive downward (0 off the span)",
+                leak_names(vec![x]),
+            ),
+            Variable::output(
+                contact_name(n, k, "v"),
+                wd,
+                "m/s",
+                "Total time derivative of the deflection seen by the moving contact",
+                leak_names(vec![x, vx]),
+            ),
+        ]);
+    }
+    let forces: Vec<&'static str> = (1..=n)
+        .flat_map(|k| [contact_name(n, k, "F"), contact_name(n, k, "x")])
+        .collect();
+    v.extend([
+        Variable::output("midspan.w", VR_MID_W, "m", "Midspan deflection", &[]),
+        Variable::output(
+            "midspan.a",
+            VR_MID_A,
+            "m/s2",
+            "Midspan acceleration",
+            leak_names(forces),
+        ),
+        Variable::output("midspan.v", VR_MID_V, "m/s", "Midspan velocity", &[]),
+    ]);
+    v
 }
 
-impl ContactPath {
-    pub fn load(&self, tau: f64) -> PointLoad {
-        PointLoad {
-            x: self.x[0] + self.x[1] * tau + 0.5 * self.x[2] * tau * tau,
-            force: self.f[0] + self.f[1] * tau + 0.5 * self.f[2] * tau * tau,
+/// The table and layout of the `n`-contact Bridge (built once per n).
+pub fn layout(n: usize) -> Result<&'static Layout> {
+    static LAYOUTS: OnceLock<Vec<OnceLock<&'static Layout>>> = OnceLock::new();
+    check_contacts(n)?;
+    let all = LAYOUTS.get_or_init(|| (0..MAX_CONTACTS).map(|_| OnceLock::new()).collect());
+    Ok(all[n - 1].get_or_init(|| Layout::leak(leak_table(rows(n)))))
+}
+
+/// The variable table of the `n`-contact Bridge.
+pub fn table(n: usize) -> Result<Table> {
+    Ok(layout(n)?.table())
+}
+
+/// Refuses a contact count outside 1..=[`MAX_CONTACTS`].
+pub fn check_contacts(n: usize) -> Result<()> {
+    if (1..=MAX_CONTACTS).contains(&n) {
+        Ok(())
+    } else {
+        Err(Error::param(
+            "contacts",
+            format!("a Bridge has 1..={MAX_CONTACTS} contacts, got {n}"),
+        ))
+    }
+}
+
+/// The bridge parameters of the FMU's values; a broken rule between them names the parameter.
+pub fn bridge_params(p: &Params) -> Result<BridgeParams> {
+    let (c, zeta, f1) = (p.real(VR_C), p.real(VR_ZETA), p.real(VR_F1));
+    if zeta > 0.0 && c > 0.0 {
+        return Err(Error::param(
+            "zeta",
+            format!(
+                "zeta = {zeta} and c = {c} N.s/m2 are both set; the damping is given by c (per \
+                 unit length) or by zeta (ratio of every mode): set c = 0 to use zeta, or zeta = 0 \
+                 to use c"
+            ),
+        ));
+    }
+    Ok(BridgeParams {
+        length: p.real(VR_L),
+        youngs_modulus: p.real(VR_E),
+        second_moment: p.real(VR_I),
+        mass_per_length: p.real(VR_M),
+        damping: c,
+        n_modes: p.int(VR_N_MODES) as usize,
+        zeta: (zeta > 0.0).then_some(zeta),
+        f1: (f1 > 0.0).then_some(f1),
+    })
+}
+
+/// The Bridge's physics glue: the dynamics, and buffers for the contact paths and the
+/// kinematics at the contacts.
+pub struct BridgeGlue {
+    dynamics: AnyDynamics,
+    scratch: RefCell<Scratch>,
+}
+
+/// The contact paths of the coming step and the kinematics at each contact.
+struct Scratch {
+    paths: Vec<ContactPath>,
+    values: Vec<[f64; 2]>,
+    derivatives: Vec<[f64; 4]>,
+    /// `midspan.a` alone (stale after a new contact force alone).
+    acc_only: Mask,
+}
+
+impl Scratch {
+    /// The paths from the inputs `[F, x, vx]` of each contact.
+    #[inline]
+    fn fill_paths(&mut self, inputs: &[InputPoly]) {
+        for (p, i) in self.paths.iter_mut().zip(inputs.chunks_exact(3)) {
+            *p = path_of(i);
         }
     }
 }
 
-/// The physics of a Bridge FMU, independent of FMI: kinematics at the contact and at midspan,
-/// advance over a step under a load path, and the state as one vector.
-pub trait BridgeBackend: Send {
-    /// Time derivatives 0..=3 of the deflection seen by the contact moving along `path`.
-    fn contact_derivatives(&self, path: &ContactPath) -> [f64; 4];
-    /// Time derivatives 0..=4 of the midspan deflection with the load of `path`.
-    fn midspan_derivatives(&self, path: &ContactPath) -> [f64; 5];
-    /// Both at once: [`BridgeBackend::contact_derivatives`] and
-    /// [`BridgeBackend::midspan_derivatives`] (a backend may share the work between the two).
-    fn output_derivatives(&self, path: &ContactPath) -> Outputs {
-        Outputs {
-            contact: self.contact_derivatives(path),
-            midspan: self.midspan_derivatives(path),
-        }
+impl BridgeGlue {
+    /// The bridge dynamics (modal or FE).
+    pub fn dynamics(&self) -> &AnyDynamics {
+        &self.dynamics
     }
-    /// The values alone (what `fmi2GetReal` reads), bit-identical to the zeroth derivatives of
-    /// [`BridgeBackend::output_derivatives`]; a backend may compute them with less work.
-    fn output_values(&self, path: &ContactPath) -> Values {
-        let o = self.output_derivatives(path);
-        Values {
-            contact: [o.contact[0], o.contact[1]],
-            midspan: [o.midspan[0], o.midspan[1], o.midspan[2]],
-        }
-    }
-    /// The midspan acceleration alone (after a new contact force with the same contact path),
-    /// bit-identical to `output_values(path).midspan[2]`.
-    fn midspan_acceleration(&self, path: &ContactPath) -> f64 {
-        self.output_values(path).midspan[2]
-    }
-    /// Advances the state over [0, h] under the contact load of `path`.
-    fn advance(&mut self, h: f64, path: &ContactPath);
-    /// The state (all degrees of freedom and their rates).
-    fn state(&self) -> Vec<f64>;
-    /// True when every state value is finite (without allocating, where the backend can).
-    fn state_is_finite(&self) -> bool {
-        self.state().iter().all(|v| v.is_finite())
-    }
-    /// Restores a state of the same length.
-    fn set_state(&mut self, s: &[f64]) -> Result<()>;
-}
-
-/// Every output of the Bridge with its time derivatives at one communication point.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Outputs {
-    /// Derivatives 0..=3 of the deflection seen by the contact.
-    pub contact: [f64; 4],
-    /// Derivatives 0..=4 of the midspan deflection.
-    pub midspan: [f64; 5],
-}
-
-/// The values of the Bridge's outputs at one communication point.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Values {
-    /// Deflection at the contact and its total time derivative (`contact.w`, `contact.v`).
-    pub contact: [f64; 2],
-    /// Midspan deflection, velocity and acceleration.
-    pub midspan: [f64; 3],
-}
-
-impl Values {
-    fn all_finite(&self) -> bool {
-        self.contact
-            .iter()
-            .chain(&self.midspan)
-            .all(|v| v.is_finite())
+    /// The contact paths over the coming step for the Bridge's `inputs`.
+    pub fn paths(inputs: &[InputPoly]) -> Vec<ContactPath> {
+        inputs.chunks_exact(3).map(path_of).collect()
     }
 }
 
-/// Exact modal backend: N sine modes advanced by [`ModalStepper`].
-pub struct ModalBackend {
-    bridge: ModalBridge,
-    stepper: ModalStepper,
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    /// φ_n(L/2), n = 1..=N (computed once, as `shape(n, L/2)[0]` would).
-    phi_mid: Vec<f64>,
-    /// Wave numbers k_n = nπ/L.
-    k: Vec<f64>,
-    /// `shape_along(n, x)` for every mode at the last contact path x (its bits are the key): a
-    /// new force alone needs no sine or cosine.
-    shapes: RefCell<ShapeCache>,
+/// The path of the contact whose inputs are `[F, x, vx]`: x follows its own derivatives when
+/// set, else ẋ = vx (and ẍ = its derivative).
+#[inline]
+fn path_of(i: &[InputPoly]) -> ContactPath {
+    let (f, x, vx) = (&i[0], &i[1], &i[2]);
+    let xs = if x.d1.is_some() || x.d2.is_some() {
+        [x.value, x.d1_or0(), x.d2_or0()]
+    } else {
+        [x.value, vx.value, vx.d1_or0()]
+    };
+    ContactPath {
+        x: xs,
+        f: [f.value, f.d1_or0(), f.d2_or0()],
+    }
 }
 
-/// `shape_along` of every mode for the contact path whose bits are `key`.
-struct ShapeCache {
-    key: Option<[u64; 3]>,
-    p: Vec<[f64; 4]>,
-}
-
-impl ModalBackend {
-    pub fn new(params: BridgeParams) -> Result<Self> {
-        let bridge = ModalBridge::new(params)?;
-        let stepper = ModalStepper::new(&bridge);
-        let n = bridge.n_modes();
-        let mut b = ModalBackend {
-            bridge,
-            stepper,
-            q: vec![0.0; n],
-            qd: vec![0.0; n],
-            phi_mid: Vec::new(),
-            k: Vec::new(),
-            shapes: RefCell::new(ShapeCache {
-                key: None,
-                p: vec![[0.0; 4]; n],
+impl Glue for BridgeGlue {
+    fn build(p: &Params) -> Result<Self> {
+        let n = p.layout().inputs().len() / 3;
+        let elements = p.int(VR_N_ELEMENTS) as usize;
+        Ok(BridgeGlue {
+            dynamics: bridge_dynamics(&bridge_params(p)?, elements)?,
+            scratch: RefCell::new(Scratch {
+                paths: vec![ContactPath::default(); n],
+                values: vec![[0.0; 2]; n],
+                derivatives: vec![[0.0; 4]; n],
+                acc_only: Mask::one(2 * n + 1),
             }),
-        };
-        let length = b.bridge.params().length;
-        b.k = (1..=n).map(|k| k as f64 * PI / length).collect();
-        let xm = 0.5 * length;
-        b.phi_mid = (1..=n).map(|k| b.shape(k, xm)[0]).collect();
-        Ok(b)
+        })
     }
 
-    /// Mode shape derivatives d^j φ_n/dx^j, j = 0..=3, at x (zero off the span).
-    fn shape(&self, n: usize, x: f64) -> [f64; 4] {
-        if !self.bridge.on_span(x) {
-            return [0.0; 4];
+    fn check_param(vr: u32, v: f64) -> Result<()> {
+        if vr == VR_N_ELEMENTS && v == 1.0 {
+            return Err(Error::param(
+                "n_elements",
+                format!("must be 0 (modal) or in 2..={MAX_MODAL_ELEMENTS} (FE), got {v}"),
+            ));
         }
-        let k = self.k[n - 1];
-        let (s, c) = (k * x).sin_cos();
-        [s, k * c, -k * k * s, -k * k * k * c]
+        Ok(())
     }
 
-    /// Time derivatives 0..=3 of φ_n(x(t)) along the path (x⃛ = 0).
-    fn shape_along(&self, n: usize, x: &[f64; 3]) -> [f64; 4] {
-        let p = self.shape(n, x[0]);
-        let (v, a) = (x[1], x[2]);
-        [
-            p[0],
-            p[1] * v,
-            p[2] * v * v + p[1] * a,
-            p[3] * v * v * v + 3.0 * p[2] * v * a,
-        ]
-    }
-
-    /// Time derivatives 0..=4 of q_n from the modal equations with the load of `path`.
-    fn modal_derivatives(&self, n: usize, path: &ContactPath) -> [f64; 5] {
-        self.modal_derivatives_with(n, path, &self.shape_along(n, &path.x))
-    }
-
-    /// As [`ModalBackend::modal_derivatives`] with `p` = `shape_along(n, &path.x)` given.
-    fn modal_derivatives_with(&self, n: usize, path: &ContactPath, p: &[f64; 4]) -> [f64; 5] {
-        let r = self.bridge.damping_rates()[n - 1];
-        let w2 = self.bridge.omegas()[n - 1].powi(2);
-        let lf = self.bridge.load_factor();
-        let f = &path.f;
-        let g0 = lf * f[0] * p[0];
-        let g1 = lf * (f[1] * p[0] + f[0] * p[1]);
-        let g2 = lf * (f[2] * p[0] + 2.0 * f[1] * p[1] + f[0] * p[2]);
-        let q0 = self.q[n - 1];
-        let q1 = self.qd[n - 1];
-        let q2 = g0 - r * q1 - w2 * q0;
-        let q3 = g1 - r * q2 - w2 * q1;
-        let q4 = g2 - r * q3 - w2 * q2;
-        [q0, q1, q2, q3, q4]
-    }
-}
-
-/// Binomial coefficients for the Leibniz rule of (q φ)^(k).
-const BINOM: [[f64; 4]; 4] = [
-    [1.0, 0.0, 0.0, 0.0],
-    [1.0, 1.0, 0.0, 0.0],
-    [1.0, 2.0, 1.0, 0.0],
-    [1.0, 3.0, 3.0, 1.0],
-];
-
-/// Adds mode n's share q_n φ_n(x(t)) to the contact derivatives (Leibniz rule).
-fn add_contact(out: &mut [f64; 4], q: &[f64; 5], p: &[f64; 4]) {
-    for (k, o) in out.iter_mut().enumerate() {
-        for j in 0..=k {
-            *o += BINOM[k][j] * q[k - j] * p[j];
+    /// Outputs: `contact[k].w`, `contact[k].v` for each k, then `midspan.w`, `midspan.a`,
+    /// `midspan.v`. A new contact force alone leaves only `midspan.a` stale: then it is updated
+    /// alone (no sines for the unchanged positions).
+    #[inline]
+    fn outputs(&self, c: &Ctx, stale: &Mask, out: &mut [f64]) {
+        let mut s = self.scratch.borrow_mut();
+        s.fill_paths(c.inputs);
+        let Scratch {
+            paths,
+            values,
+            acc_only,
+            ..
+        } = &mut *s;
+        let n = paths.len();
+        if stale == acc_only {
+            out[2 * n + 1] = self.dynamics.midspan_acceleration(paths);
+            return;
         }
+        let mid = self.dynamics.values(paths, values);
+        for (o, v) in out.chunks_exact_mut(2).zip(values.iter()) {
+            o[0] = v[0];
+            o[1] = v[1];
+        }
+        out[2 * n] = mid[0];
+        out[2 * n + 1] = mid[2];
+        out[2 * n + 2] = mid[1];
     }
-}
 
-impl ModalBackend {
-    /// `shape_along` of every mode for the contact path of `path` (recomputed only when the path
-    /// differs from the last one).
-    fn shapes_along(&self, path: &ContactPath) -> std::cell::RefMut<'_, ShapeCache> {
-        let key = path.x.map(f64::to_bits);
-        let mut shapes = self.shapes.borrow_mut();
-        if shapes.key != Some(key) {
-            for (n, p) in (1..).zip(shapes.p.iter_mut()) {
-                *p = self.shape_along(n, &path.x);
+    fn output_derivatives(&self, c: &Ctx, out: &mut [[f64; 2]]) {
+        let mut s = self.scratch.borrow_mut();
+        s.fill_paths(c.inputs);
+        let Scratch {
+            paths, derivatives, ..
+        } = &mut *s;
+        let n = paths.len();
+        let mid = self.dynamics.derivatives(paths, derivatives);
+        for (o, d) in out.chunks_exact_mut(2).zip(derivatives.iter()) {
+            o[0] = [d[1], d[2]];
+            o[1] = [d[2], d[3]];
+        }
+        out[2 * n] = [mid[1], mid[2]];
+        out[2 * n + 1] = [mid[3], mid[4]];
+        out[2 * n + 2] = [mid[2], mid[3]];
+    }
+
+    fn step(&mut self, c: &Ctx, h: f64) -> Result<()> {
+        let s = self.scratch.get_mut();
+        s.fill_paths(c.inputs);
+        self.dynamics.advance(h, &s.paths)
+    }
+
+    /// A contact without derivatives of its position moves at its speed within the step (along
+    /// the path of the step just taken).
+    fn advance_inputs(&mut self, inputs: &mut [InputPoly], h: f64) {
+        let s = self.scratch.get_mut();
+        for (i, path) in inputs.chunks_exact_mut(3).zip(&s.paths) {
+            if i[1].d1.is_none() && i[1].d2.is_none() {
+                i[1].value = path.load(h).x;
+            } else {
+                i[1].advance(h);
             }
-            shapes.key = Some(key);
+            i[0].advance(h);
+            i[2].advance(h);
         }
-        shapes
-    }
-}
-
-impl ModalBackend {
-    /// Per mode: q_n, q̇_n, q̈_n under the contact force `f0` (the same expression as
-    /// [`ModalBackend::modal_derivatives_with`]), φ_n(L/2) and the shapes along the contact path.
-    fn modal_values<'a>(
-        &'a self,
-        f0: f64,
-        shapes: &'a ShapeCache,
-    ) -> impl Iterator<Item = (f64, f64, f64, f64, &'a [f64; 4])> + 'a {
-        let lf = self.bridge.load_factor();
-        self.q
-            .iter()
-            .zip(&self.qd)
-            .zip(self.bridge.omegas().iter().zip(&self.phi_mid))
-            .zip(shapes.p.iter().zip(self.bridge.damping_rates()))
-            .map(move |(((&q0, &q1), (&w, &phi)), (p, &r))| {
-                let q2 = lf * f0 * p[0] - r * q1 - w.powi(2) * q0;
-                (q0, q1, q2, phi, p)
-            })
-    }
-}
-
-impl BridgeBackend for ModalBackend {
-    fn contact_derivatives(&self, path: &ContactPath) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        if !self.bridge.on_span(path.x[0]) {
-            return out;
-        }
-        for n in 1..=self.bridge.n_modes() {
-            let p = self.shape_along(n, &path.x);
-            add_contact(&mut out, &self.modal_derivatives_with(n, path, &p), &p);
-        }
-        out
     }
 
-    fn midspan_derivatives(&self, path: &ContactPath) -> [f64; 5] {
-        let mut out = [0.0; 5];
-        for (n, &phi) in (1..=self.bridge.n_modes()).zip(&self.phi_mid) {
-            let q = self.modal_derivatives(n, path);
-            for (o, qk) in out.iter_mut().zip(q) {
-                *o += qk * phi;
-            }
-        }
-        out
-    }
-
-    /// One pass over the modes: the shape at the contact (one sine and cosine per mode) and the
-    /// modal derivatives serve both outputs; the same operations in the same order as the two
-    /// separate functions, so the values are bit-identical to theirs.
-    fn output_derivatives(&self, path: &ContactPath) -> Outputs {
-        let mut contact = [0.0; 4];
-        let mut midspan = [0.0; 5];
-        let on = self.bridge.on_span(path.x[0]);
-        let shapes = self.shapes_along(path);
-        for ((n, &phi), p) in (1..=self.bridge.n_modes())
-            .zip(&self.phi_mid)
-            .zip(shapes.p.iter())
-        {
-            let q = self.modal_derivatives_with(n, path, p);
-            if on {
-                add_contact(&mut contact, &q, p);
-            }
-            for (o, qk) in midspan.iter_mut().zip(q) {
-                *o += qk * phi;
-            }
-        }
-        Outputs { contact, midspan }
-    }
-
-    /// The same operations as [`ModalBackend::output_derivatives`] up to the values only (the
-    /// second derivative of q_n for the midspan acceleration), so bit-identical to its zeroth
-    /// derivatives at a fraction of the work.
-    fn output_values(&self, path: &ContactPath) -> Values {
-        let mut contact = [0.0; 2];
-        let mut midspan = [0.0; 3];
-        let on = self.bridge.on_span(path.x[0]);
-        let shapes = self.shapes_along(path);
-        for (q0, q1, q2, phi, p) in self.modal_values(path.f[0], &shapes) {
-            if on {
-                contact[0] += q0 * p[0];
-                contact[1] += q1 * p[0];
-                contact[1] += q0 * p[1];
-            }
-            midspan[0] += q0 * phi;
-            midspan[1] += q1 * phi;
-            midspan[2] += q2 * phi;
-        }
-        Values { contact, midspan }
-    }
-
-    /// The midspan sum of [`ModalBackend::output_values`] alone (same operations, same order).
-    fn midspan_acceleration(&self, path: &ContactPath) -> f64 {
-        let shapes = self.shapes_along(path);
-        let mut a = 0.0;
-        for (_, _, q2, phi, _) in self.modal_values(path.f[0], &shapes) {
-            a += q2 * phi;
-        }
-        a
-    }
-
-    fn state_is_finite(&self) -> bool {
-        self.q.iter().chain(&self.qd).all(|v| v.is_finite())
-    }
-
-    fn advance(&mut self, h: f64, path: &ContactPath) {
-        // A contact without acceleration moves at constant speed: the stepper may then use
-        // angle addition for the shapes at its Gauss nodes.
-        let speed = (path.x[2] == 0.0).then_some(path.x[1]);
-        self.stepper
-            .advance_at_speed(&self.bridge, &mut self.q, &mut self.qd, h, speed, |tau| {
-                path.load(tau)
-            });
-    }
-
-    fn state(&self) -> Vec<f64> {
-        let mut s = self.q.clone();
-        s.extend_from_slice(&self.qd);
-        s
+    fn state(&self, out: &mut Vec<f64>) {
+        self.dynamics.state(out)
     }
 
     fn set_state(&mut self, s: &[f64]) -> Result<()> {
-        let n = self.q.len();
-        if s.len() != 2 * n || s.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Fmi(format!(
-                "bridge state has {} values, expected {} finite ones",
-                s.len(),
-                2 * n
-            )));
-        }
-        self.q.copy_from_slice(&s[..n]);
-        self.qd.copy_from_slice(&s[n..]);
-        Ok(())
+        self.dynamics.set_state(s)
+    }
+
+    fn state_is_finite(&self) -> bool {
+        self.dynamics.state_is_finite()
     }
 }
 
-#[cold]
-fn integer_vr(vr: u32) -> Error {
-    Error::Fmi(format!("value reference {vr} is an Integer variable"))
-}
-
 /// The Bridge FMU model.
-pub struct BridgeFmu {
-    params: BridgeParams,
-    /// 0: modal backend; ≥ 2: FE backend with that many elements.
-    n_elements: usize,
-    backend: Box<dyn BridgeBackend>,
-    force: InputPoly,
-    x: InputPoly,
-    vx: InputPoly,
-    t: f64,
-    panic_armed: bool,
-    /// The output values at the current communication point, computed at the first read after
-    /// any change (set, step, restore) and reused by every further read.
-    values: OnceCell<Values>,
-    /// `midspan.a` at the current communication point: set with `values`, cleared by a new
-    /// contact force alone (which changes only the midspan acceleration), then recomputed alone.
-    acc: Cell<Option<f64>>,
-    /// The outputs with their derivatives, computed at the first derivative query after any
-    /// change.
-    cache: OnceCell<Outputs>,
-}
+pub type BridgeFmu = TableModel<BridgeGlue>;
 
-impl Default for BridgeFmu {
+impl Default for TableModel<BridgeGlue> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl BridgeFmu {
-    /// A fresh instance with the defaults of the variable table (the seed's bridge, one mode).
+impl TableModel<BridgeGlue> {
+    /// A fresh one-contact Bridge with the table's defaults (the seed's bridge, one mode).
     pub fn new() -> Self {
-        let params = BridgeParams::default();
-        BridgeFmu {
-            backend: Self::make_backend(&params, 0).expect("default bridge parameters are valid"),
-            params,
-            n_elements: 0,
-            force: InputPoly::new(0.0),
-            x: InputPoly::new(0.0),
-            vx: InputPoly::new(0.0),
-            t: 0.0,
-            panic_armed: false,
-            values: OnceCell::new(),
-            acc: Cell::new(None),
-            cache: OnceCell::new(),
-        }
+        Self::with_contacts(1).expect("the default Bridge is valid")
     }
 
-    /// The backend for `params`: modal for `n_elements` = 0, else the FE beam.
-    fn make_backend(params: &BridgeParams, n_elements: usize) -> Result<Box<dyn BridgeBackend>> {
-        Ok(match n_elements {
-            0 => Box::new(ModalBackend::new(params.clone())?),
-            n => Box::new(crate::fe_bridge::FeBackend::new(params, n)?),
-        })
+    /// A fresh Bridge with `n` contacts.
+    pub fn with_contacts(n: usize) -> Result<Self> {
+        TableModel::from_layout(layout(n)?)
     }
 
-    /// The contact path over the coming step: x follows its own derivatives when set, else
-    /// ẋ = contact.vx (and ẍ = its derivative).
-    fn path(&self) -> ContactPath {
-        let x = if self.x.d1.is_some() || self.x.d2.is_some() {
-            [self.x.value, self.x.d1_or0(), self.x.d2_or0()]
-        } else {
-            [self.x.value, self.vx.value, self.vx.d1_or0()]
-        };
-        ContactPath {
-            x,
-            f: [self.force.value, self.force.d1_or0(), self.force.d2_or0()],
-        }
-    }
-
-    /// The outputs with derivatives at the current communication point (cached until the next
-    /// change).
-    fn outputs(&self) -> &Outputs {
-        self.cache
-            .get_or_init(|| self.backend.output_derivatives(&self.path()))
-    }
-
-    /// The output values at the current communication point (cached until the next change).
-    #[inline]
-    fn values(&self) -> &Values {
-        match self.values.get() {
-            Some(v) => v,
-            None => self.init_values(),
-        }
-    }
-
-    #[inline(never)]
-    fn init_values(&self) -> &Values {
-        self.values.get_or_init(|| {
-            let v = self.backend.output_values(&self.path());
-            self.acc.set(Some(v.midspan[2]));
-            v
-        })
-    }
-
-    /// The value of output `vr` (None: not an output).
-    #[inline]
-    fn output(&self, vr: u32) -> Option<f64> {
-        Some(match vr {
-            VR_W => self.values().contact[0],
-            VR_V => self.values().contact[1],
-            VR_MID_W => self.values().midspan[0],
-            VR_MID_V => self.values().midspan[1],
-            VR_MID_A => self.midspan_acceleration(),
-            _ => return None,
-        })
-    }
-
-    /// `midspan.a` at the current communication point.
-    #[inline]
-    fn midspan_acceleration(&self) -> f64 {
-        if let Some(a) = self.acc.get() {
-            return a;
-        }
-        if self.values.get().is_none() {
-            return self.values().midspan[2];
-        }
-        let a = self.backend.midspan_acceleration(&self.path());
-        self.acc.set(Some(a));
-        a
-    }
-
-    /// A new contact force: only the midspan acceleration (and the derivatives) change.
-    #[inline]
-    fn set_force(&mut self, v: f64) {
-        self.force.set(v);
-        *self.acc.get_mut() = None;
-        self.forget_derivatives();
-    }
-
-    /// Forgets the cached outputs (an input, a parameter or the state changed).
-    #[inline]
-    fn invalidate(&mut self) {
-        *self.acc.get_mut() = None;
-        if self.values.get().is_some() {
-            self.values = OnceCell::new();
-        }
-        self.forget_derivatives();
-    }
-
-    #[inline]
-    fn forget_derivatives(&mut self) {
-        if self.cache.get().is_some() {
-            self.cache = OnceCell::new();
-        }
-    }
-
-    fn with_params(&mut self, params: BridgeParams) -> Result<()> {
-        self.backend = Self::make_backend(&params, self.n_elements)?;
-        self.params = params;
-        Ok(())
-    }
-
-    fn param_with(&self, vr: u32, v: f64) -> Result<BridgeParams> {
-        let mut p = self.params.clone();
-        match vr {
-            VR_L => {
-                check_positive("L", v)?;
-                p.length = v
-            }
-            VR_E => {
-                check_positive("E", v)?;
-                p.youngs_modulus = v
-            }
-            VR_I => {
-                check_positive("I", v)?;
-                p.second_moment = v
-            }
-            VR_M => {
-                check_positive("m", v)?;
-                p.mass_per_length = v
-            }
-            VR_C => {
-                check_non_negative("c", v)?;
-                p.damping = v
-            }
-            _ => return Err(unknown_vr(vr)),
-        }
-        Ok(p)
-    }
-}
-
-impl Model for BridgeFmu {
-    fn table(&self) -> Table {
-        Table(VARIABLES)
-    }
-    fn time(&self) -> f64 {
-        self.t
-    }
-    fn set_time(&mut self, t: f64) {
-        self.t = t;
-    }
-
-    /// Outputs first: the common read, without the parameter table.
-    #[inline]
-    fn get_real(&self, vr: u32) -> Result<f64> {
-        if let Some(x) = self.output(vr) {
-            return Ok(x);
-        }
-        Ok(match vr {
-            VR_L => self.params.length,
-            VR_E => self.params.youngs_modulus,
-            VR_I => self.params.second_moment,
-            VR_M => self.params.mass_per_length,
-            VR_C => self.params.damping,
-            VR_F => self.force.value,
-            VR_X => self.x.value,
-            VR_VX => self.vx.value,
-            VR_N_MODES | VR_N_ELEMENTS => return Err(integer_vr(vr)),
-            _ => return Err(unknown_vr(vr)),
-        })
-    }
-
-    #[inline]
-    fn check_real(&self, vr: u32, v: f64) -> Result<()> {
-        match vr {
-            VR_F | VR_X | VR_VX => Ok(()),
-            _ => self.param_with(vr, v).map(|_| ()),
-        }
-    }
-
-    #[inline]
-    fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
-        if vr == VR_F {
-            self.set_force(v);
-            return Ok(());
-        }
-        self.invalidate();
-        match vr {
-            VR_X => self.x.set(v),
-            VR_VX => self.vx.set(v),
-            _ => {
-                let p = self.param_with(vr, v)?;
-                self.with_params(p)?;
-            }
-        }
-        Ok(())
-    }
-
-    #[inline]
-    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
-        for (&vr, &v) in vrs.iter().zip(vals) {
-            if !matches!(vr, VR_F | VR_X | VR_VX) {
-                return Err(not_input(vr));
-            }
-            self.set_real(vr, v)?;
-        }
-        Ok(())
-    }
-
-    fn get_integer(&self, vr: u32) -> Result<i32> {
-        match vr {
-            VR_N_MODES => Ok(self.params.n_modes as i32),
-            VR_N_ELEMENTS => Ok(self.n_elements as i32),
-            _ if self.table().by_vr(vr).is_some() => Err(Error::Fmi(format!(
-                "value reference {vr} is a Real variable"
-            ))),
-            _ => Err(unknown_vr(vr)),
-        }
-    }
-
-    fn check_integer(&self, vr: u32, v: i32) -> Result<()> {
-        match vr {
-            VR_N_MODES if (1..=MAX_MODES as i32).contains(&v) => Ok(()),
-            VR_N_MODES => Err(Error::param(
-                "n_modes",
-                format!("must be in 1..={MAX_MODES}, got {v}"),
-            )),
-            VR_N_ELEMENTS if v == 0 || (2..=MAX_MODAL_ELEMENTS as i32).contains(&v) => Ok(()),
-            VR_N_ELEMENTS => Err(Error::param(
-                "n_elements",
-                format!("must be 0 (modal) or in 2..={MAX_MODAL_ELEMENTS} (FE), got {v}"),
-            )),
-            _ if self.table().by_vr(vr).is_some() => Err(Error::Fmi(format!(
-                "value reference {vr} is a Real variable"
-            ))),
-            _ => Err(unknown_vr(vr)),
-        }
-    }
-
-    fn set_integer(&mut self, vr: u32, v: i32) -> Result<()> {
-        self.check_integer(vr, v)?;
-        self.invalidate();
-        if vr == VR_N_ELEMENTS {
-            self.backend = Self::make_backend(&self.params, v as usize)?;
-            self.n_elements = v as usize;
-            return Ok(());
-        }
-        let p = BridgeParams {
-            n_modes: v as usize,
-            ..self.params.clone()
-        };
-        self.with_params(p)
-    }
-
-    #[inline]
-    fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
-        self.invalidate();
-        match vr {
-            VR_F => self.force.set_derivative(order, v),
-            VR_X => self.x.set_derivative(order, v),
-            VR_VX => self.vx.set_derivative(order, v),
-            _ => Err(Error::Fmi(format!(
-                "value reference {vr} is not a Real input"
-            ))),
-        }
-    }
-
-    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {
-        check_order(order)?;
-        let k = order as usize;
-        let o = self.outputs();
-        Ok(match vr {
-            VR_W => o.contact[k],
-            VR_V => o.contact[k + 1],
-            VR_MID_W => o.midspan[k],
-            VR_MID_V => o.midspan[k + 1],
-            VR_MID_A => o.midspan[k + 2],
-            _ => {
-                return Err(Error::Fmi(format!(
-                    "value reference {vr} is not a Real output"
-                )))
-            }
-        })
-    }
-
-    fn do_step(&mut self, h: f64) -> Result<()> {
-        if self.panic_armed {
-            self.panic_armed = false;
-            panic!("test hook: panic injected in the Bridge's do_step");
-        }
-        self.invalidate();
-        let path = self.path();
-        self.backend.advance(h, &path);
-        let follows_vx = self.x.d1.is_none() && self.x.d2.is_none();
-        if follows_vx {
-            self.x.value = path.load(h).x;
-        } else {
-            self.x.advance(h);
-        }
-        self.force.advance(h);
-        self.vx.advance(h);
-        self.t += h;
-        if !self.backend.state_is_finite() {
-            return Err(Error::Solver("bridge state became non-finite".into()));
-        }
-        Ok(())
-    }
-
-    fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
-        // All five outputs come from one cached evaluation (which the next reads reuse).
-        if self.values().all_finite() && self.midspan_acceleration().is_finite() {
-            None
-        } else {
-            crate::model::first_nonfinite_output(self)
-        }
-    }
-
-    fn snapshot(&self) -> ModelSnapshot {
-        let p = &self.params;
-        let mut reals = vec![
-            self.t,
-            p.length,
-            p.youngs_modulus,
-            p.second_moment,
-            p.mass_per_length,
-            p.damping,
-        ];
-        for i in [&self.force, &self.x, &self.vx] {
-            i.pack(&mut reals);
-        }
-        reals.extend(self.backend.state());
-        ModelSnapshot {
-            reals,
-            ints: vec![p.n_modes as i64, self.n_elements as i64],
-        }
-    }
-
-    fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
-        let mut pos = 0;
-        let head = take(&s.reals, &mut pos, 6)?;
-        let (n_modes, n_elements) = match s.ints.as_slice() {
-            [n, e]
-                if (1..=MAX_MODES as i64).contains(n)
-                    && (*e == 0 || (2..=MAX_MODAL_ELEMENTS as i64).contains(e)) =>
-            {
-                (*n as usize, *e as usize)
-            }
-            _ => {
-                return Err(Error::Fmi(
-                    "FMU state has no valid n_modes and n_elements".into(),
-                ))
-            }
-        };
-        let params = BridgeParams {
-            length: head[1],
-            youngs_modulus: head[2],
-            second_moment: head[3],
-            mass_per_length: head[4],
-            damping: head[5],
-            n_modes,
-            // The FMU has no `zeta` / `f1` parameters yet.
-            zeta: None,
-            f1: None,
-        };
-        let mut backend = Self::make_backend(&params, n_elements)?;
-        let force = InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        let x = InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        let vx = InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        backend.set_state(&s.reals[pos..])?;
-        if !head[0].is_finite() {
-            return Err(Error::Fmi("FMU state has a non-finite time".into()));
-        }
-        *self = BridgeFmu {
-            params,
-            n_elements,
-            backend,
-            force,
-            x,
-            vx,
-            t: head[0],
-            panic_armed: false,
-            values: OnceCell::new(),
-            acc: Cell::new(None),
-            cache: OnceCell::new(),
-        };
-        Ok(())
-    }
-
-    fn reset(&mut self) {
-        *self = BridgeFmu::new();
-    }
-
-    fn arm_panic(&mut self) {
-        self.panic_armed = true;
+    /// Number of contacts.
+    pub fn contacts(&self) -> usize {
+        self.inputs().len() / 3
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{Model, ModelSnapshot};
+    use vbi_physics::closed_form::fryba_deflection;
+
+    const P: f64 = 166_770.0;
+    const V: f64 = 160.0 / 3.6;
 
     fn loaded(n: i32) -> BridgeFmu {
         let mut b = BridgeFmu::new();
         b.set_integer(VR_N_MODES, n).unwrap();
         b.set_real(VR_C, 0.0).unwrap();
-        b.set_real(VR_F, 166_770.0).unwrap();
-        b.set_real(VR_VX, 160.0 / 3.6).unwrap();
+        b.set_real(VR_F, P).unwrap();
+        b.set_real(VR_VX, V).unwrap();
         b
+    }
+
+    /// `fmi2GetReal` of every output of `b` in table order.
+    fn outputs(b: &BridgeFmu) -> Vec<f64> {
+        let vrs: Vec<u32> = b.layout().outputs().iter().map(|v| v.vr).collect();
+        let mut out = vec![0.0; vrs.len()];
+        b.get_reals(&vrs, &mut out).unwrap();
+        out
     }
 
     #[test]
@@ -910,42 +452,29 @@ mod tests {
             let mut b = loaded(n);
             b.set_real(VR_C, 1744.0).unwrap();
             for step in 0..40 {
-                b.set_real(VR_F, 166_770.0 + 1000.0 * step as f64).unwrap();
+                b.set_real(VR_F, P + 1000.0 * step as f64).unwrap();
                 if step % 3 == 1 {
                     b.set_input_derivative(VR_F, 1, -250.0).unwrap();
                     b.set_input_derivative(VR_X, 1, 44.0).unwrap();
                     b.set_input_derivative(VR_X, 2, 0.3).unwrap();
                 }
-                let d = b.backend.output_derivatives(&b.path());
-                let v = b.backend.output_values(&b.path());
-                assert_eq!(
-                    v.contact.map(f64::to_bits),
-                    [d.contact[0], d.contact[1]].map(f64::to_bits)
-                );
-                assert_eq!(
-                    v.midspan.map(f64::to_bits),
-                    [d.midspan[0], d.midspan[1], d.midspan[2]].map(f64::to_bits)
-                );
-                for (k, vr) in [VR_W, VR_V, VR_MID_W, VR_MID_V, VR_MID_A]
-                    .into_iter()
-                    .enumerate()
-                {
-                    let mut one = [0.0];
-                    b.get_reals(&[vr], &mut one).unwrap();
-                    let want = [
-                        v.contact[0],
-                        v.contact[1],
-                        v.midspan[0],
-                        v.midspan[1],
-                        v.midspan[2],
-                    ][k];
-                    assert_eq!(one[0].to_bits(), want.to_bits());
-                }
+                let paths = BridgeGlue::paths(b.inputs());
+                let (dyn_, paths) = (b.glue().dynamics(), &paths[..]);
+                let mut d = [[0.0; 4]];
+                let mut v = [[0.0; 2]];
+                let md = dyn_.derivatives(paths, &mut d);
+                let mv = dyn_.values(paths, &mut v);
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&v[0]), bits(&d[0][..2]));
+                assert_eq!(bits(&mv), bits(&md[..3]));
+                let want = [v[0][0], v[0][1], mv[0], mv[2], mv[1]];
+                assert_eq!(bits(&outputs(&b)), bits(&want));
                 // A new force alone: midspan.a from the partial update equals a fresh read.
                 let w_before = b.get_real(VR_MID_W).unwrap();
                 b.set_real(VR_F, 150_000.0 + 10.0 * step as f64).unwrap();
                 let a = b.get_real(VR_MID_A).unwrap();
-                let fresh = b.backend.output_values(&b.path()).midspan[2];
+                let paths = BridgeGlue::paths(b.inputs());
+                let fresh = b.glue().dynamics().values(&paths, &mut v)[2];
                 assert_eq!(a.to_bits(), fresh.to_bits());
                 assert_eq!(b.get_real(VR_MID_W).unwrap().to_bits(), w_before.to_bits());
                 b.do_step(0.02).unwrap();
@@ -961,17 +490,17 @@ mod tests {
         // contact.x moves with contact.vx inside each step, so a held input is exact here.
         for n in [1, 5] {
             let mut b = loaded(n);
-            let v = 160.0 / 3.6;
-            let h = 0.01;
             for _ in 0..60 {
-                b.do_step(h).unwrap();
+                b.do_step(0.01).unwrap();
             }
-            let exact = vbi_physics::closed_form::fryba_deflection(
-                &b.params, 166_770.0, v, n as usize, b.t, 15.0,
-            );
+            let params = BridgeParams {
+                damping: 0.0,
+                ..Default::default()
+            };
+            let exact = fryba_deflection(&params, P, V, n as usize, b.time(), 15.0);
             let w = b.get_real(VR_MID_W).unwrap();
             assert!((w - exact).abs() < 1e-9 * 5.6e-3, "{n}: {w} vs {exact}");
-            assert!((b.get_real(VR_X).unwrap() - v * b.t).abs() < 1e-9);
+            assert!((b.get_real(VR_X).unwrap() - V * b.time()).abs() < 1e-9);
         }
     }
 
@@ -985,14 +514,12 @@ mod tests {
         b.set_input_derivative(VR_F, 1, 2.0e5).unwrap();
         b.set_input_derivative(VR_F, 2, -1.0e6).unwrap();
         let vrs = [VR_W, VR_V, VR_MID_W, VR_MID_V, VR_MID_A];
-        let d1: Vec<f64> = vrs
-            .iter()
-            .map(|&v| b.output_derivative(v, 1).unwrap())
-            .collect();
-        let d2: Vec<f64> = vrs
-            .iter()
-            .map(|&v| b.output_derivative(v, 2).unwrap())
-            .collect();
+        let d = |o: i32| -> Vec<f64> {
+            vrs.iter()
+                .map(|&v| b.output_derivative(v, o).unwrap())
+                .collect()
+        };
+        let (d1, d2) = (d(1), d(2));
         let y0: Vec<f64> = vrs.iter().map(|&v| b.get_real(v).unwrap()).collect();
         // One-sided differences of the outputs after short steps from this state, O(h²) accurate.
         let eval = |h: f64| -> Vec<f64> {
@@ -1006,8 +533,7 @@ mod tests {
         for i in 0..vrs.len() {
             let fd1 = (-3.0 * y0[i] + 4.0 * y1[i] - y2[i]) / (2.0 * h);
             let fd2 = (2.0 * y0[i] - 5.0 * y1[i] + 4.0 * y2[i] - y3[i]) / (h * h);
-            let s1 = d1[i].abs().max(1e-12);
-            let s2 = d2[i].abs().max(1e-12);
+            let (s1, s2) = (d1[i].abs().max(1e-12), d2[i].abs().max(1e-12));
             assert!(
                 (fd1 - d1[i]).abs() < 1e-4 * s1,
                 "vr {} d1 {fd1} vs {}",
@@ -1025,22 +551,33 @@ mod tests {
 
     #[test]
     fn snapshot_round_trip_continues_bit_identically() {
-        let mut a = loaded(4);
-        for _ in 0..7 {
-            a.do_step(0.013).unwrap();
+        for contacts in [1, 3] {
+            let mut a = BridgeFmu::with_contacts(contacts).unwrap();
+            a.set_integer(VR_N_MODES, 4).unwrap();
+            for k in 1..=contacts {
+                let [f, x, vx, _, _] = contact_vrs(contacts, k);
+                a.set_reals(&[f, x, vx], &[P, -2.0 * k as f64, V]).unwrap();
+            }
+            for _ in 0..7 {
+                a.do_step(0.013).unwrap();
+            }
+            let s = a.snapshot();
+            let mut b = BridgeFmu::with_contacts(contacts).unwrap();
+            b.restore(&s).unwrap();
+            for _ in 0..5 {
+                a.do_step(0.013).unwrap();
+                b.do_step(0.013).unwrap();
+            }
+            let bits =
+                |s: ModelSnapshot| -> Vec<u64> { s.reals.iter().map(|x| x.to_bits()).collect() };
+            assert_eq!(bits(a.snapshot()), bits(b.snapshot()));
+            let mut bad = s.clone();
+            bad.reals.pop();
+            assert!(b.restore(&bad).is_err());
+            // Another contact count's state does not fit.
+            let mut other = BridgeFmu::with_contacts(contacts + 1).unwrap();
+            assert!(other.restore(&s).is_err());
         }
-        let s = a.snapshot();
-        let mut b = BridgeFmu::new();
-        b.restore(&s).unwrap();
-        for _ in 0..5 {
-            a.do_step(0.013).unwrap();
-            b.do_step(0.013).unwrap();
-        }
-        let bits = |s: ModelSnapshot| -> Vec<u64> { s.reals.iter().map(|x| x.to_bits()).collect() };
-        assert_eq!(bits(a.snapshot()), bits(b.snapshot()));
-        let mut bad = s.clone();
-        bad.reals.pop();
-        assert!(b.restore(&bad).is_err());
     }
 
     #[test]
@@ -1053,5 +590,163 @@ mod tests {
         assert!(b.check_real(VR_L, -1.0).is_err());
         assert!(b.check_real(VR_C, -1.0).is_err());
         assert!(b.check_real(VR_C, 0.0).is_ok());
+        for z in [-0.1, 1.0, 2.0] {
+            let e = b.check_real(VR_ZETA, z).unwrap_err().to_string();
+            assert!(e.contains("zeta"), "{e}");
+        }
+        assert!(b.check_real(VR_F1, -1.0).is_err());
+    }
+
+    #[test]
+    fn the_table_of_k_contacts_has_structured_names_and_k_1_keeps_todays() {
+        let one = table(1).unwrap();
+        for (name, vr) in [
+            ("contact.F", 10),
+            ("contact.x", 11),
+            ("contact.vx", 12),
+            ("contact.w", 20),
+            ("contact.v", 21),
+            ("midspan.w", 22),
+            ("midspan.a", 23),
+            ("midspan.v", 24),
+        ] {
+            assert_eq!(one.vr(name), vr, "{name}");
+        }
+        let t = table(4).unwrap();
+        assert!(t.by_name("contact.F").is_none());
+        for k in 1..=4 {
+            for (f, vr) in ["F", "x", "vx", "w", "v"].iter().zip(contact_vrs(4, k)) {
+                assert_eq!(t.vr(&format!("contact[{k}].{f}")), vr);
+            }
+        }
+        let a = t.by_name("midspan.a").unwrap();
+        assert_eq!(a.depends_on.len(), 8);
+        assert_eq!(
+            table(64).unwrap().vars().len(),
+            PARAMETERS.len() + 5 * 64 + 3
+        );
+        for n in [0, 65, 1000] {
+            let e = table(n).unwrap_err().to_string();
+            assert!(e.contains("contacts"), "{e}");
+        }
+        // Built once: the same static table each time.
+        assert!(std::ptr::eq(table(4).unwrap().vars(), t.vars()));
+    }
+
+    /// A K-contact Bridge with axle j at −d_j moving at V under P_j, undamped, N modes.
+    fn train(axles: &[(f64, f64)], n_modes: i32) -> BridgeFmu {
+        let k = axles.len();
+        let mut b = BridgeFmu::with_contacts(k).unwrap();
+        b.set_integer(VR_N_MODES, n_modes).unwrap();
+        b.set_real(VR_C, 0.0).unwrap();
+        for (j, &(d, p)) in axles.iter().enumerate() {
+            let [f, x, vx, _, _] = contact_vrs(k, j + 1);
+            b.set_inputs(&[f, x, vx], &[p, -d, V]).unwrap();
+        }
+        b
+    }
+
+    #[test]
+    fn k_contacts_match_fryba_summed_over_axles() {
+        let params = BridgeParams {
+            damping: 0.0,
+            ..Default::default()
+        };
+        let axles = [(0.0, 1.4e5), (2.5, 1.4e5), (11.0, 1.7e5), (13.5, 1.7e5)];
+        let mut b = train(&axles, 5);
+        let h = 0.005;
+        let (mut err, mut peak) = (0.0_f64, 0.0_f64);
+        // Until the first axle leaves the span (Frýba's form holds on the span).
+        for _ in 0..(params.length / V / h) as usize {
+            b.do_step(h).unwrap();
+            let t = b.time();
+            let exact: f64 = axles
+                .iter()
+                .map(|&(d, p)| {
+                    let t_in = d / V;
+                    if t > t_in {
+                        fryba_deflection(&params, p, V, 5, t - t_in, 15.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .sum();
+            peak = peak.max(exact.abs());
+            err = err.max((b.get_real(VR_MID_W).unwrap() - exact).abs());
+        }
+        assert!(peak > 1e-2, "{peak}");
+        assert!(err <= 1e-8 * peak, "{err:e} of peak {peak:e}");
+    }
+
+    #[test]
+    fn identical_contacts_scale_and_distinct_ones_superpose() {
+        let axles = [(0.0, 1.2e5), (3.0, 0.9e5), (18.0, 1.6e5)];
+        let run = |axles: &[(f64, f64)]| -> Vec<f64> {
+            let mut b = train(axles, 4);
+            b.set_real(VR_C, 1744.0).unwrap();
+            let mut out = Vec::new();
+            for _ in 0..300 {
+                b.do_step(0.004).unwrap();
+                let o = outputs(&b);
+                out.extend_from_slice(&o[o.len() - 3..]);
+            }
+            out
+        };
+        let all = run(&axles);
+        let mut sum = vec![0.0; all.len()];
+        for a in &axles {
+            for (s, x) in sum.iter_mut().zip(run(&[*a])) {
+                *s += x;
+            }
+        }
+        let scale = all.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        for (a, s) in all.iter().zip(&sum) {
+            assert!((a - s).abs() <= 1e-12 * scale, "{a} vs {s}");
+        }
+        let one = run(&axles[..1]);
+        let three = run(&[axles[0]; 3]);
+        for (a, x) in three.iter().zip(&one) {
+            assert!((a - 3.0 * x).abs() <= 1e-12 * scale, "{a} vs 3 × {x}");
+        }
+    }
+
+    #[test]
+    fn zeta_and_c_together_are_refused_and_f1_replaces_e_and_i() {
+        let mut b = BridgeFmu::new();
+        b.set_real(VR_ZETA, 0.02).unwrap();
+        let e = b.ready().unwrap_err().to_string();
+        assert!(e.contains("zeta") && e.contains("c = 1744"), "{e}");
+        assert!(b.do_step(0.001).is_err());
+        assert!(b.get_real(VR_MID_W).is_err());
+        // Parameters stay readable, and c = 0 resolves it.
+        assert_eq!(b.get_real(VR_ZETA).unwrap(), 0.02);
+        b.set_real(VR_C, 0.0).unwrap();
+        b.ready().unwrap();
+        // One damping ratio of 2 % for every mode: the physics with zeta.
+        let want = vbi_physics::ModalBridge::new(BridgeParams {
+            damping: 0.0,
+            zeta: Some(0.02),
+            n_modes: 1,
+            ..Default::default()
+        })
+        .unwrap()
+        .damping_rates()[0];
+        let p = BridgeParams::default();
+        assert!((want - 2.0 * 0.02 * p.omega(1)).abs() < 1e-12);
+        // f1 > 0: EI from f1; the E, I of the same f1 give the same response.
+        let f1 = p.omega(1) / (2.0 * std::f64::consts::PI);
+        let run = |with_f1: bool| -> f64 {
+            let mut b = loaded(3);
+            if with_f1 {
+                b.set_real(VR_F1, f1).unwrap();
+                b.set_real(VR_E, 1.0).unwrap();
+            }
+            for _ in 0..100 {
+                b.do_step(0.004).unwrap();
+            }
+            b.get_real(VR_MID_W).unwrap()
+        };
+        let (a, c) = (run(false), run(true));
+        assert!((a - c).abs() < 1e-12 * a.abs(), "{a} vs {c}");
     }
 }

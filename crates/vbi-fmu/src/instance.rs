@@ -23,58 +23,119 @@ pub const MOVING_FORCE_GUID: &str = "{a71f5c2e-9d34-4b6a-8e05-7b2c9f1d4e68}";
 #[doc(hidden)]
 pub const PANIC_TEST_GUID: &str = "{vbi-cosim-test-hook-bridge-panics-in-do-step}";
 
-/// The three models served by the one library.
+/// The number of contacts of a Bridge, 1..=[`crate::bridge::MAX_CONTACTS`] (checked).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Contacts(u8);
+
+impl Contacts {
+    pub const ONE: Contacts = Contacts(1);
+    /// `n` contacts; an error naming `contacts` outside 1..=64.
+    pub fn new(n: usize) -> Result<Contacts> {
+        crate::bridge::check_contacts(n)?;
+        Ok(Contacts(n as u8))
+    }
+    pub fn get(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// The models served by the one library: the Bridge (with K contacts), the Vehicle, the
+/// MovingForce.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ModelKind {
-    Bridge,
+    Bridge(Contacts),
     Vehicle,
     MovingForce,
 }
 
 impl ModelKind {
+    /// The three FMUs of DESIGN.md §2 (the one-contact Bridge).
     pub const ALL: [ModelKind; 3] = [
-        ModelKind::Bridge,
+        ModelKind::Bridge(Contacts::ONE),
         ModelKind::Vehicle,
         ModelKind::MovingForce,
     ];
+    /// The one-contact Bridge.
+    pub const BRIDGE: ModelKind = ModelKind::Bridge(Contacts::ONE);
 
-    /// modelIdentifier (and modelName, and the .fmu / .so file stem).
+    /// modelIdentifier (and modelName, and the .so file stem): `Bridge` for every K.
     pub fn identifier(self) -> &'static str {
         match self {
-            ModelKind::Bridge => "Bridge",
+            ModelKind::Bridge(_) => "Bridge",
             ModelKind::Vehicle => "Vehicle",
             ModelKind::MovingForce => "MovingForce",
         }
     }
+    /// The .fmu / .xml file stem: the identifier, `Bridge4` for a Bridge of 4 contacts.
+    pub fn file_stem(self) -> String {
+        match self {
+            ModelKind::Bridge(c) if c.get() > 1 => format!("Bridge{}", c.get()),
+            k => k.identifier().to_string(),
+        }
+    }
     pub fn guid(self) -> &'static str {
         match self {
-            ModelKind::Bridge => BRIDGE_GUID,
+            ModelKind::Bridge(c) => bridge_guid(c.get()),
             ModelKind::Vehicle => VEHICLE_GUID,
             ModelKind::MovingForce => MOVING_FORCE_GUID,
         }
     }
     pub fn from_guid(guid: &str) -> Option<ModelKind> {
-        ModelKind::ALL.into_iter().find(|k| k.guid() == guid)
+        if let Some(k) = ModelKind::ALL.into_iter().find(|k| k.guid() == guid) {
+            return Some(k);
+        }
+        let n = guid
+            .strip_prefix(BRIDGE_GUID_PREFIX)?
+            .strip_suffix('}')
+            .filter(|h| h.len() == 4)
+            .and_then(|h| usize::from_str_radix(h, 16).ok())?;
+        let c = Contacts::new(n).ok().filter(|c| c.get() > 1)?;
+        (bridge_guid(c.get()) == guid).then_some(ModelKind::Bridge(c))
     }
     pub fn table(self) -> Table {
         match self {
-            ModelKind::Bridge => Table(crate::bridge::VARIABLES),
+            ModelKind::Bridge(c) => crate::bridge::layout(c.get())
+                .expect("Contacts is a valid contact count")
+                .table(),
             ModelKind::Vehicle => Table(crate::vehicle::VARIABLES),
             ModelKind::MovingForce => Table(crate::moving_force::VARIABLES),
         }
     }
     pub fn new_model(self) -> AnyModel {
         match self {
-            ModelKind::Bridge => AnyModel::Bridge(BridgeFmu::new()),
+            ModelKind::Bridge(c) => AnyModel::Bridge(
+                BridgeFmu::with_contacts(c.get()).expect("Contacts is a valid contact count"),
+            ),
             ModelKind::Vehicle => AnyModel::Vehicle(VehicleFmu::new()),
             ModelKind::MovingForce => AnyModel::MovingForce(MovingForceFmu::new()),
         }
     }
 }
 
+/// The Bridge GUIDs of K > 1 contacts: this prefix, K as four hex digits, `}`.
+const BRIDGE_GUID_PREFIX: &str = "{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e";
+
+/// GUID of the Bridge with `k` contacts (1..=64): [`BRIDGE_GUID`] for one contact (today's),
+/// `{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e00KK}` (K in hex) for K > 1.
+pub fn bridge_guid(k: usize) -> &'static str {
+    use std::sync::OnceLock;
+    static GUIDS: OnceLock<Vec<String>> = OnceLock::new();
+    let all = GUIDS.get_or_init(|| {
+        (1..=crate::bridge::MAX_CONTACTS)
+            .map(|k| match k {
+                1 => BRIDGE_GUID.to_string(),
+                k => format!("{BRIDGE_GUID_PREFIX}{k:04x}}}"),
+            })
+            .collect()
+    });
+    &all[k.clamp(1, all.len()) - 1]
+}
+
 /// One of the three models. An enum rather than `Box<dyn Model>` so that each FMI call
 /// dispatches once and the model's code inlines into it (the per-call cost is most of a
-/// co-simulation step for these small models).
+/// co-simulation step for these small models). One per instance: the variants' sizes differ
+/// (the Bridge holds its dynamics inline) and that costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyModel {
     Bridge(BridgeFmu),
     Vehicle(VehicleFmu),
@@ -160,6 +221,9 @@ impl Model for AnyModel {
     #[inline]
     fn do_step(&mut self, h: f64) -> Result<()> {
         each!(self, m => m.do_step(h))
+    }
+    fn ready(&self) -> Result<()> {
+        each!(self, m => m.ready())
     }
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         each!(self, m => m.nonfinite_output())
@@ -263,7 +327,7 @@ impl Instance {
     pub fn new(guid: &str, logger: Logger, logging_on: bool) -> Result<Self> {
         let (kind, guid, panics) = match ModelKind::from_guid(guid) {
             Some(k) => (k, k.guid(), false),
-            None if guid == PANIC_TEST_GUID => (ModelKind::Bridge, PANIC_TEST_GUID, true),
+            None if guid == PANIC_TEST_GUID => (ModelKind::BRIDGE, PANIC_TEST_GUID, true),
             None => {
                 let known: Vec<String> = ModelKind::ALL
                     .iter()
@@ -428,6 +492,7 @@ impl Instance {
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
+        self.model.ready()?;
         self.check_outputs_finite()?;
         self.state = State::StepComplete;
         self.event("exited initialization mode");

@@ -17,9 +17,11 @@
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod adapter;
 pub mod bridge;
 pub mod export;
-pub mod fe_bridge;
+#[cfg(test)]
+mod fe_bridge;
 pub mod fmustate;
 pub mod instance;
 pub mod model;

@@ -1,4 +1,5 @@
-//! The small trait the three FMU models implement, and the input polynomial over a communication step.
+//! The trait every FMU model implements for the generic instance (once, by the table-driven
+//! [`TableModel`](crate::adapter::TableModel)), and the input polynomial over a communication step.
 //!
 //! An input over a step is u(t+τ) = u0 + u1 τ + u2 τ²/2: u0 set by `fmi2SetReal`, u1 and u2 by
 //! `fmi2SetRealInputDerivatives` (zero-order hold when none were set). FMI 2.0 sets "inputs and
@@ -33,13 +34,17 @@ impl InputPoly {
     /// Number of reals in [`InputPoly::pack`].
     pub const PACKED: usize = 4;
     /// `fmi2SetReal`: a new value; derivatives from an earlier communication point are reset.
+    /// True when the polynomial changed (a new value or reset derivatives).
     #[inline]
-    pub fn set(&mut self, v: f64) {
+    pub fn set(&mut self, v: f64) -> bool {
+        let reset = !self.fresh && (self.d1.is_some() || self.d2.is_some());
+        let changed = reset || self.value.to_bits() != v.to_bits();
         self.value = v;
         if !self.fresh {
             self.d1 = None;
             self.d2 = None;
         }
+        changed
     }
     /// `fmi2SetRealInputDerivatives` of order 1 or 2.
     #[inline]
@@ -183,6 +188,11 @@ pub trait Model: Send {
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
     /// Advances the model from its time t by h (> 0).
     fn do_step(&mut self, h: f64) -> Result<()>;
+    /// Checks what can only be checked once every parameter is set (rules between parameters);
+    /// called when initialization mode ends.
+    fn ready(&self) -> Result<()> {
+        Ok(())
+    }
     /// The first Real output that is not finite, with its value (None when all are finite).
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         first_nonfinite_output(self)

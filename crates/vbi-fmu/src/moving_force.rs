@@ -1,8 +1,11 @@
-//! The MovingForce FMU: a constant force P moving at constant speed v from x0 (no inputs).
+//! The MovingForce FMU: a constant force P moving at constant speed v from x0 (no inputs): its
+//! variable table and the glue over [`vbi_physics::MovingForce`].
 
-use crate::model::{check_order, take, unknown_vr, Model, ModelSnapshot};
-use crate::variables::{Table, Variable};
-use vbi_core::{check_finite, check_non_negative, Error, Result};
+use std::sync::OnceLock;
+
+use crate::adapter::{Ctx, Glue, Layout, Mask, Params, TableModel};
+use crate::variables::{Check, Table, Variable};
+use vbi_core::{Error, Result};
 use vbi_physics::{Motion, MovingForce};
 
 pub const VR_P: u32 = 0;
@@ -30,121 +33,79 @@ pub static VARIABLES: &[Variable] = &[
         "m/s",
         crate::vehicle::DEFAULT_SPEED,
         "Speed (>= 0)",
-    ),
+    )
+    .checked(Check::NonNegative),
     Variable::param("x0", VR_X0, "m", 0.0, "Position at t = 0"),
     Variable::output("contact.F", VR_F, "N", "Force on the track, P", &[]),
     Variable::output("contact.x", VR_X, "m", "Position x0 + v t", &[]),
     Variable::output("contact.vx", VR_VX, "m/s", "Speed v", &[]),
 ];
 
-/// The MovingForce FMU model.
-pub struct MovingForceFmu {
-    force: MovingForce,
-    t: f64,
+/// The MovingForce's table digested for the generic model.
+pub fn layout() -> &'static Layout {
+    static L: OnceLock<&'static Layout> = OnceLock::new();
+    L.get_or_init(|| Layout::leak(Table(VARIABLES)))
 }
 
-impl Default for MovingForceFmu {
+/// The MovingForce's glue: the force and its motion.
+pub struct MovingForceGlue {
+    force: MovingForce,
+}
+
+impl Glue for MovingForceGlue {
+    fn build(p: &Params) -> Result<Self> {
+        Ok(MovingForceGlue {
+            force: MovingForce {
+                force: p.real(VR_P),
+                motion: Motion {
+                    speed: p.real(VR_SPEED),
+                    x0: p.real(VR_X0),
+                },
+            },
+        })
+    }
+
+    /// `contact.F`, `contact.x`, `contact.vx`.
+    fn outputs(&self, c: &Ctx, _stale: &Mask, out: &mut [f64]) {
+        let f = &self.force;
+        out.copy_from_slice(&[f.force, f.motion.x(c.t), f.motion.speed]);
+    }
+
+    fn output_derivatives(&self, _c: &Ctx, out: &mut [[f64; 2]]) {
+        out.copy_from_slice(&[[0.0; 2], [self.force.motion.speed, 0.0], [0.0; 2]]);
+    }
+
+    fn step(&mut self, _c: &Ctx, _h: f64) -> Result<()> {
+        Ok(())
+    }
+
+    fn state(&self, _out: &mut Vec<f64>) {}
+
+    fn set_state(&mut self, s: &[f64]) -> Result<()> {
+        if s.is_empty() {
+            Ok(())
+        } else {
+            Err(Error::Fmi("FMU state does not fit the MovingForce".into()))
+        }
+    }
+
+    fn state_is_finite(&self) -> bool {
+        true
+    }
+}
+
+/// The MovingForce FMU model.
+pub type MovingForceFmu = TableModel<MovingForceGlue>;
+
+impl Default for TableModel<MovingForceGlue> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl MovingForceFmu {
+impl TableModel<MovingForceGlue> {
+    /// A fresh MovingForce with the table's defaults (P = M g at 160 km/h).
     pub fn new() -> Self {
-        MovingForceFmu {
-            force: MovingForce {
-                force: DEFAULT_FORCE,
-                motion: Motion {
-                    speed: crate::vehicle::DEFAULT_SPEED,
-                    x0: 0.0,
-                },
-            },
-            t: 0.0,
-        }
-    }
-}
-
-impl Model for MovingForceFmu {
-    fn table(&self) -> Table {
-        Table(VARIABLES)
-    }
-    fn time(&self) -> f64 {
-        self.t
-    }
-    fn set_time(&mut self, t: f64) {
-        self.t = t;
-    }
-    #[inline]
-    fn get_real(&self, vr: u32) -> Result<f64> {
-        let f = &self.force;
-        Ok(match vr {
-            VR_P | VR_F => f.force,
-            VR_SPEED | VR_VX => f.motion.speed,
-            VR_X0 => f.motion.x0,
-            VR_X => f.motion.x(self.t),
-            _ => return Err(unknown_vr(vr)),
-        })
-    }
-    #[inline]
-    fn check_real(&self, vr: u32, v: f64) -> Result<()> {
-        match vr {
-            VR_P => check_finite("P", v),
-            VR_SPEED => check_non_negative("v", v),
-            VR_X0 => check_finite("x0", v),
-            _ => Err(unknown_vr(vr)),
-        }
-    }
-    #[inline]
-    fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
-        self.check_real(vr, v)?;
-        match vr {
-            VR_P => self.force.force = v,
-            VR_SPEED => self.force.motion.speed = v,
-            _ => self.force.motion.x0 = v,
-        }
-        Ok(())
-    }
-    fn set_input_derivative(&mut self, vr: u32, _order: i32, _v: f64) -> Result<()> {
-        Err(Error::Fmi(format!(
-            "value reference {vr} is not a Real input (MovingForce has no inputs)"
-        )))
-    }
-    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {
-        check_order(order)?;
-        match (vr, order) {
-            (VR_X, 1) => Ok(self.force.motion.speed),
-            (VR_F | VR_X | VR_VX, _) => Ok(0.0),
-            _ => Err(Error::Fmi(format!(
-                "value reference {vr} is not a Real output"
-            ))),
-        }
-    }
-    fn do_step(&mut self, h: f64) -> Result<()> {
-        self.t += h;
-        Ok(())
-    }
-    fn snapshot(&self) -> ModelSnapshot {
-        let f = &self.force;
-        ModelSnapshot {
-            reals: vec![self.t, f.force, f.motion.speed, f.motion.x0],
-            ints: vec![],
-        }
-    }
-    fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
-        let mut pos = 0;
-        let r = take(&s.reals, &mut pos, 4)?;
-        if pos != s.reals.len() || !s.ints.is_empty() || !r[0].is_finite() {
-            return Err(Error::Fmi("FMU state does not fit the MovingForce".into()));
-        }
-        let mut fresh = MovingForceFmu::new();
-        fresh.set_real(VR_P, r[1])?;
-        fresh.set_real(VR_SPEED, r[2])?;
-        fresh.set_real(VR_X0, r[3])?;
-        fresh.t = r[0];
-        *self = fresh;
-        Ok(())
-    }
-    fn reset(&mut self) {
-        *self = MovingForceFmu::new();
+        TableModel::from_layout(layout()).expect("the default MovingForce is valid")
     }
 }

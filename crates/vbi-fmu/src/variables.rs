@@ -1,6 +1,11 @@
 //! The variable table of an FMU model: one row per variable, the single source of the XML, the
 //! documentation and the get/set checks.
 
+use std::collections::HashSet;
+use std::sync::Mutex;
+
+use vbi_core::{check_finite, check_non_negative, check_positive, Error, Result};
+
 /// FMI 2.0 base type of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VarType {
@@ -65,6 +70,53 @@ impl Initial {
     }
 }
 
+/// The rule a parameter value must satisfy (checked when it is set; errors name the variable).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Check {
+    /// Any finite value.
+    Finite,
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+    /// 0 ≤ v < 1 (a damping ratio).
+    Ratio,
+    /// Within the row's `min` and `max` (Integer parameters).
+    Bounds,
+}
+
+impl Check {
+    /// Checks `v` for the variable `var` (by this rule and the row's bounds).
+    pub fn check(self, var: &Variable, v: f64) -> Result<()> {
+        let name = var.name;
+        match self {
+            Check::Finite => check_finite(name, v),
+            Check::Positive => check_positive(name, v),
+            Check::NonNegative => check_non_negative(name, v),
+            Check::Ratio => {
+                check_non_negative(name, v)?;
+                if v >= 1.0 {
+                    return Err(Error::param(
+                        name,
+                        format!("must be below 1 (a damping ratio; 0.01 is 1 %), got {v}"),
+                    ));
+                }
+                Ok(())
+            }
+            Check::Bounds => {
+                let (lo, hi) = (var.min.unwrap_or(f64::MIN), var.max.unwrap_or(f64::MAX));
+                if (lo..=hi).contains(&v) {
+                    return Ok(());
+                }
+                Err(Error::param(
+                    name,
+                    format!("must be in {lo}..={hi}, got {v}"),
+                ))
+            }
+        }
+    }
+}
+
 /// One variable of a model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Variable {
@@ -87,6 +139,8 @@ pub struct Variable {
     pub description: &'static str,
     /// For outputs: the names of the inputs it depends on directly (ModelStructure `dependencies`).
     pub depends_on: &'static [&'static str],
+    /// For parameters: the rule a value must satisfy.
+    pub check: Check,
 }
 
 impl Variable {
@@ -111,6 +165,7 @@ impl Variable {
             max: None,
             description,
             depends_on: &[],
+            check: Check::Finite,
         }
     }
 
@@ -135,6 +190,7 @@ impl Variable {
             max: None,
             description,
             depends_on: &[],
+            check: Check::Finite,
         }
     }
 
@@ -159,6 +215,7 @@ impl Variable {
             max: None,
             description,
             depends_on,
+            check: Check::Finite,
         }
     }
 
@@ -169,11 +226,52 @@ impl Variable {
         self
     }
 
-    /// Makes it an Integer variable.
+    /// Makes it an Integer variable (checked against its bounds).
     pub const fn integer(mut self) -> Self {
         self.ty = VarType::Integer;
+        self.check = Check::Bounds;
         self
     }
+
+    /// Sets the rule of a parameter's values (builder style).
+    pub const fn checked(mut self, check: Check) -> Self {
+        self.check = check;
+        self
+    }
+}
+
+/// `s` as a `&'static str`, stored once per distinct text for the life of the process: the names
+/// of generated tables (`contact[3].F`) live as long as the static ones.
+pub fn intern(s: String) -> &'static str {
+    static NAMES: Mutex<Option<HashSet<&'static str>>> = Mutex::new(None);
+    let mut g = NAMES.lock().unwrap_or_else(|e| e.into_inner());
+    let set = g.get_or_insert_with(HashSet::new);
+    if let Some(&n) = set.get(s.as_str()) {
+        return n;
+    }
+    let n: &'static str = Box::leak(s.into_boxed_str());
+    set.insert(n);
+    n
+}
+
+/// Structured name of `field` of contact `k` (1-based) among `n` contacts: `contact.F` for one
+/// contact, `contact[k].F` for several (FMI 2.0 structured names, arrays 1-based).
+pub fn contact_name(n: usize, k: usize, field: &str) -> &'static str {
+    if n == 1 {
+        intern(format!("contact.{field}"))
+    } else {
+        intern(format!("contact[{k}].{field}"))
+    }
+}
+
+/// A generated table, stored for the life of the process (one per generated model variant).
+pub fn leak_table(vars: Vec<Variable>) -> Table {
+    Table(Box::leak(vars.into_boxed_slice()))
+}
+
+/// A dependency list of a generated table, stored for the life of the process.
+pub fn leak_names(names: Vec<&'static str>) -> &'static [&'static str] {
+    Box::leak(names.into_boxed_slice())
 }
 
 /// O(1) look-up of a table's variables by value reference (value references are small integers):

@@ -1,9 +1,13 @@
 //! The Vehicle FMU: the sprung mass of [`vbi_physics::VehicleParams`] moving at constant speed,
-//! driven by the bridge's contact deflection (`contact.w`, `contact.v`), exact body step.
+//! driven by the bridge's contact deflection (`contact.w`, `contact.v`), exact body step: its
+//! variable table and the glue over [`vbi_physics::VehicleStepper`].
 
-use crate::model::{check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot};
-use crate::variables::{Table, Variable};
-use vbi_core::{check_finite, check_non_negative, check_positive, Error, Result};
+use std::sync::OnceLock;
+
+use crate::adapter::{Ctx, Glue, Layout, Mask, Params, TableModel};
+use crate::model::InputPoly;
+use crate::variables::{Check, Table, Variable};
+use vbi_core::{Error, Result};
 use vbi_physics::{VehicleParams, VehicleStepper};
 
 pub const VR_MASS: u32 = 0;
@@ -26,12 +30,13 @@ pub const DEFAULT_SPEED: f64 = 160.0 / 3.6;
 
 /// The Vehicle's variables (DESIGN.md §2, plus `ud`).
 pub static VARIABLES: &[Variable] = &[
-    Variable::param("M", VR_MASS, "kg", 17_000.0, "Sprung mass"),
-    Variable::param("k", VR_K, "N/m", 2762.95e3, "Suspension stiffness"),
-    Variable::param("c", VR_C, "N.s/m", 20.762e3, "Suspension damping"),
-    Variable::param("v", VR_SPEED, "m/s", DEFAULT_SPEED, "Vehicle speed (>= 0)"),
+    Variable::param("M", VR_MASS, "kg", 17_000.0, "Sprung mass").checked(Check::Positive),
+    Variable::param("k", VR_K, "N/m", 2762.95e3, "Suspension stiffness").checked(Check::Positive),
+    Variable::param("c", VR_C, "N.s/m", 20.762e3, "Suspension damping").checked(Check::NonNegative),
+    Variable::param("v", VR_SPEED, "m/s", DEFAULT_SPEED, "Vehicle speed (>= 0)")
+        .checked(Check::NonNegative),
     Variable::param("x0", VR_X0, "m", 0.0, "Contact position at t = 0"),
-    Variable::param("g", VR_G, "m/s2", 9.81, "Gravity"),
+    Variable::param("g", VR_G, "m/s2", 9.81, "Gravity").checked(Check::NonNegative),
     Variable::input(
         "contact.w",
         VR_W,
@@ -72,8 +77,14 @@ pub static VARIABLES: &[Variable] = &[
     ),
 ];
 
-/// The Vehicle FMU model.
-pub struct VehicleFmu {
+/// The Vehicle's table digested for the generic model.
+pub fn layout() -> &'static Layout {
+    static L: OnceLock<&'static Layout> = OnceLock::new();
+    L.get_or_init(|| Layout::leak(Table(VARIABLES)))
+}
+
+/// The Vehicle's physics glue: the body and its exact stepper.
+pub struct VehicleGlue {
     params: VehicleParams,
     speed: f64,
     x0: f64,
@@ -81,232 +92,102 @@ pub struct VehicleFmu {
     stepper: VehicleStepper,
     u: f64,
     ud: f64,
-    w: InputPoly,
-    v: InputPoly,
-    t: f64,
 }
 
-impl Default for VehicleFmu {
+impl Glue for VehicleGlue {
+    fn build(p: &Params) -> Result<Self> {
+        let params = VehicleParams {
+            mass: p.real(VR_MASS),
+            stiffness: p.real(VR_K),
+            damping: p.real(VR_C),
+        };
+        Ok(VehicleGlue {
+            stepper: VehicleStepper::new(&params),
+            params,
+            speed: p.real(VR_SPEED),
+            x0: p.real(VR_X0),
+            g: p.real(VR_G),
+            u: 0.0,
+            ud: 0.0,
+        })
+    }
+
+    /// `contact.F`, `contact.x`, `contact.vx`, `u`, `ud`, `a`.
+    #[inline]
+    fn outputs(&self, c: &Ctx, _stale: &Mask, out: &mut [f64]) {
+        let (w, v) = (c.inputs[0].value, c.inputs[1].value);
+        let p = &self.params;
+        out.copy_from_slice(&[
+            p.contact_force(self.g, self.u, self.ud, w, v),
+            self.x0 + self.speed * c.t,
+            self.speed,
+            self.u,
+            self.ud,
+            p.acceleration(self.u, self.ud, w, v),
+        ]);
+    }
+
+    /// Along the inputs' polynomials (zero derivatives when none were set): F = M g − M ü.
+    fn output_derivatives(&self, c: &Ctx, out: &mut [[f64; 2]]) {
+        let poly = |i: &InputPoly| [i.value, i.d1_or0(), i.d2_or0()];
+        let (w, v) = (poly(&c.inputs[0]), poly(&c.inputs[1]));
+        let [a, j, s] = self.params.body_derivatives(self.u, self.ud, w, v);
+        let m = self.params.mass;
+        out.copy_from_slice(&[
+            [-m * j, -m * s],
+            [self.speed, 0.0],
+            [0.0, 0.0],
+            [self.ud, a],
+            [a, j],
+            [j, s],
+        ]);
+    }
+
+    fn step(&mut self, c: &Ctx, h: f64) -> Result<()> {
+        let (w, v) = (c.inputs[0], c.inputs[1]);
+        self.stepper
+            .advance(&mut self.u, &mut self.ud, h, |tau| (w.at(tau), v.at(tau)))
+    }
+
+    fn state(&self, out: &mut Vec<f64>) {
+        out.extend([self.u, self.ud]);
+    }
+
+    fn set_state(&mut self, s: &[f64]) -> Result<()> {
+        match s {
+            [u, ud] if u.is_finite() && ud.is_finite() => {
+                (self.u, self.ud) = (*u, *ud);
+                Ok(())
+            }
+            _ => Err(Error::Fmi("FMU state does not fit the Vehicle".into())),
+        }
+    }
+
+    fn state_is_finite(&self) -> bool {
+        self.u.is_finite() && self.ud.is_finite()
+    }
+}
+
+/// The Vehicle FMU model.
+pub type VehicleFmu = TableModel<VehicleGlue>;
+
+impl Default for TableModel<VehicleGlue> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl VehicleFmu {
+impl TableModel<VehicleGlue> {
+    /// A fresh Vehicle with the table's defaults (the seed's vehicle at 160 km/h).
     pub fn new() -> Self {
-        let params = VehicleParams::default();
-        VehicleFmu {
-            stepper: VehicleStepper::new(&params),
-            params,
-            speed: DEFAULT_SPEED,
-            x0: 0.0,
-            g: 9.81,
-            u: 0.0,
-            ud: 0.0,
-            w: InputPoly::new(0.0),
-            v: InputPoly::new(0.0),
-            t: 0.0,
-        }
-    }
-
-    /// Body acceleration and its next two time derivatives, with the inputs' own derivatives
-    /// (zero when none were set: the FMU then holds them over the step).
-    fn body_derivatives(&self) -> [f64; 3] {
-        let p = &self.params;
-        let (m, c, k) = (p.mass, p.damping, p.stiffness);
-        let a = p.acceleration(self.u, self.ud, self.w.value, self.v.value);
-        let j = -(c * (a - self.v.d1_or0()) + k * (self.ud - self.w.d1_or0())) / m;
-        let s = -(c * (j - self.v.d2_or0()) + k * (a - self.w.d2_or0())) / m;
-        [a, j, s]
-    }
-}
-
-impl Model for VehicleFmu {
-    fn table(&self) -> Table {
-        Table(VARIABLES)
-    }
-    fn time(&self) -> f64 {
-        self.t
-    }
-    fn set_time(&mut self, t: f64) {
-        self.t = t;
-    }
-
-    #[inline]
-    fn get_real(&self, vr: u32) -> Result<f64> {
-        let p = &self.params;
-        Ok(match vr {
-            VR_MASS => p.mass,
-            VR_K => p.stiffness,
-            VR_C => p.damping,
-            VR_SPEED => self.speed,
-            VR_X0 => self.x0,
-            VR_G => self.g,
-            VR_W => self.w.value,
-            VR_V => self.v.value,
-            VR_F => p.contact_force(self.g, self.u, self.ud, self.w.value, self.v.value),
-            VR_X => self.x0 + self.speed * self.t,
-            VR_VX => self.speed,
-            VR_U => self.u,
-            VR_UD => self.ud,
-            VR_A => p.acceleration(self.u, self.ud, self.w.value, self.v.value),
-            _ => return Err(unknown_vr(vr)),
-        })
-    }
-
-    #[inline]
-    fn check_real(&self, vr: u32, v: f64) -> Result<()> {
-        match vr {
-            VR_MASS => check_positive("M", v),
-            VR_K => check_positive("k", v),
-            VR_C => check_non_negative("c", v),
-            VR_SPEED => check_non_negative("v", v),
-            VR_X0 => check_finite("x0", v),
-            VR_G => check_non_negative("g", v),
-            VR_W | VR_V => Ok(()),
-            _ => Err(unknown_vr(vr)),
-        }
-    }
-
-    #[inline]
-    fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
-        self.check_real(vr, v)?;
-        match vr {
-            VR_MASS => self.params.mass = v,
-            VR_K => self.params.stiffness = v,
-            VR_C => self.params.damping = v,
-            VR_SPEED => self.speed = v,
-            VR_X0 => self.x0 = v,
-            VR_G => self.g = v,
-            VR_W => self.w.set(v),
-            VR_V => self.v.set(v),
-            _ => return Err(unknown_vr(vr)),
-        }
-        if matches!(vr, VR_MASS | VR_K | VR_C) {
-            self.stepper = VehicleStepper::new(&self.params);
-        }
-        Ok(())
-    }
-
-    #[inline]
-    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
-        for (&vr, &v) in vrs.iter().zip(vals) {
-            match vr {
-                VR_W => self.w.set(v),
-                VR_V => self.v.set(v),
-                _ => return Err(not_input(vr)),
-            }
-        }
-        Ok(())
-    }
-
-    #[inline]
-    fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
-        match vr {
-            VR_W => self.w.set_derivative(order, v),
-            VR_V => self.v.set_derivative(order, v),
-            _ => Err(Error::Fmi(format!(
-                "value reference {vr} is not a Real input"
-            ))),
-        }
-    }
-
-    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {
-        check_order(order)?;
-        let k = order as usize;
-        let [a, j, s] = self.body_derivatives();
-        let m = self.params.mass;
-        Ok(match (vr, k) {
-            // F = M g − M ü.
-            (VR_F, 1) => -m * j,
-            (VR_F, _) => -m * s,
-            (VR_X, 1) => self.speed,
-            (VR_X, _) => 0.0,
-            (VR_VX, _) => 0.0,
-            (VR_U, 1) => self.ud,
-            (VR_U, _) => a,
-            (VR_UD, 1) => a,
-            (VR_UD, _) => j,
-            (VR_A, 1) => j,
-            (VR_A, _) => s,
-            _ => {
-                return Err(Error::Fmi(format!(
-                    "value reference {vr} is not a Real output"
-                )))
-            }
-        })
-    }
-
-    fn do_step(&mut self, h: f64) -> Result<()> {
-        let (w, v) = (self.w, self.v);
-        self.stepper
-            .advance(&mut self.u, &mut self.ud, h, |tau| (w.at(tau), v.at(tau)));
-        self.w.advance(h);
-        self.v.advance(h);
-        self.t += h;
-        if !(self.u.is_finite() && self.ud.is_finite()) {
-            return Err(Error::Solver("vehicle state became non-finite".into()));
-        }
-        Ok(())
-    }
-
-    fn snapshot(&self) -> ModelSnapshot {
-        let p = &self.params;
-        let mut reals = vec![
-            self.t,
-            p.mass,
-            p.stiffness,
-            p.damping,
-            self.speed,
-            self.x0,
-            self.g,
-            self.u,
-            self.ud,
-        ];
-        self.w.pack(&mut reals);
-        self.v.pack(&mut reals);
-        ModelSnapshot {
-            reals,
-            ints: vec![],
-        }
-    }
-
-    fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
-        let mut pos = 0;
-        let h = take(&s.reals, &mut pos, 9)?;
-        let w = InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        let v = InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        if pos != s.reals.len() || !s.ints.is_empty() || h.iter().any(|x| !x.is_finite()) {
-            return Err(Error::Fmi("FMU state does not fit the Vehicle".into()));
-        }
-        let mut fresh = VehicleFmu::new();
-        for (vr, val) in [
-            (VR_MASS, h[1]),
-            (VR_K, h[2]),
-            (VR_C, h[3]),
-            (VR_SPEED, h[4]),
-            (VR_X0, h[5]),
-            (VR_G, h[6]),
-        ] {
-            fresh.set_real(vr, val)?;
-        }
-        fresh.t = h[0];
-        fresh.u = h[7];
-        fresh.ud = h[8];
-        fresh.w = w;
-        fresh.v = v;
-        *self = fresh;
-        Ok(())
-    }
-
-    fn reset(&mut self) {
-        *self = VehicleFmu::new();
+        TableModel::from_layout(layout()).expect("the default Vehicle is valid")
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Model;
 
     #[test]
     fn rigid_track_keeps_equilibrium_and_force_is_mg() {

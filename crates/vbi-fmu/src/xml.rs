@@ -15,6 +15,7 @@ const UNITS: &[(&str, i32, i32, i32)] = &[
     ("m", 0, 1, 0),
     ("m/s", 0, 1, -1),
     ("m/s2", 0, 1, -2),
+    ("Hz", 0, 0, -1),
     ("m4", 0, 4, 0),
     ("N", 1, 1, -2),
     ("N.s/m", 1, 0, -1),
@@ -42,7 +43,10 @@ pub fn escape(s: &str) -> String {
 /// One-line description of each model.
 pub fn model_summary(kind: ModelKind) -> &'static str {
     match kind {
-        ModelKind::Bridge => {
+        ModelKind::Bridge(c) if c.get() > 1 => {
+            "Simply supported Euler-Bernoulli beam (N sine modes, exact modal step) under K moving contact forces"
+        }
+        ModelKind::Bridge(_) => {
             "Simply supported Euler-Bernoulli beam (N sine modes, exact modal step) under one moving contact force"
         }
         ModelKind::Vehicle => {
@@ -219,7 +223,7 @@ pub fn write_all(dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(format!("create {}", dir.display()), e))?;
     let mut out = Vec::new();
     for k in ModelKind::ALL {
-        let p = dir.join(format!("{}.xml", k.identifier()));
+        let p = dir.join(format!("{}.xml", k.file_stem()));
         std::fs::write(&p, model_description(k))
             .map_err(|e| Error::io(format!("write {}", p.display()), e))?;
         out.push(p);

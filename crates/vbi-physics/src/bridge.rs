@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-use super::sdof::{substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
+use super::sdof::Oscillator;
 use vbi_core::{check_non_negative, check_positive, Error, Result};
 
 /// Largest number of modes accepted anywhere (FMU parameter `n_modes` included).
@@ -138,6 +138,8 @@ pub struct ModalBridge {
     params: BridgeParams,
     omega: Vec<f64>,
     rate: Vec<f64>,
+    /// Wave numbers nπ/L.
+    k: Vec<f64>,
     load_factor: f64,
 }
 
@@ -150,10 +152,14 @@ impl ModalBridge {
             .map(|n| params.damping_rate(n))
             .collect();
         let load_factor = 2.0 / (params.mass_per_length * params.length);
+        let k = (1..=params.n_modes)
+            .map(|n| n as f64 * PI / params.length)
+            .collect();
         Ok(ModalBridge {
             params,
             omega,
             rate,
+            k,
             load_factor,
         })
     }
@@ -178,8 +184,26 @@ impl ModalBridge {
         self.load_factor
     }
     /// True when `x` lies on the span [0, L].
+    #[inline]
     pub fn on_span(&self, x: f64) -> bool {
         (0.0..=self.params.length).contains(&x)
+    }
+
+    /// Wave numbers k_n = nπ/L, n = 1..N (index 0 is mode 1).
+    pub fn wavenumbers(&self) -> &[f64] {
+        &self.k
+    }
+
+    /// x-derivatives 0..=3 of mode shape `n` (1-based) at `x`: sin(k x), k cos(k x), −k² sin(k x),
+    /// −k³ cos(k x) with k = nπ/L; zero off the span.
+    #[inline]
+    pub fn shape_derivatives(&self, n: usize, x: f64) -> [f64; 4] {
+        if !self.on_span(x) {
+            return [0.0; 4];
+        }
+        let k = self.k[n - 1];
+        let (s, c) = (k * x).sin_cos();
+        [s, k * c, -k * k * s, -k * k * k * c]
     }
 
     /// Mode shape of mode `n` (1-based) and its first two x-derivatives at `x`; zero off the span.
@@ -258,199 +282,6 @@ impl ModalBridge {
             })
             .collect()
     }
-}
-
-/// Exact modal time stepping of the bridge under one moving contact, for the Bridge FMU.
-///
-/// Each mode is advanced by its exact [`Stepper`](super::sdof::Stepper); the contact load is sampled at the Gauss nodes of
-/// each sub-step. Sub-steps are split where the contact enters or leaves the span, so the kink in the
-/// load does not spoil the accuracy. Steppers are cached per sub-step length.
-#[derive(Clone, Debug)]
-pub struct ModalStepper {
-    cache: StepperCache,
-    fbuf: Vec<[f64; NODES]>,
-    /// For a contact at constant speed v over a piece of length h: (cos, sin) of
-    /// k_n v (c_i − c_0) h per mode n and Gauss node i, so the shapes at the four nodes follow from
-    /// one sine and cosine per mode at the first node (angle addition). Key: bits of (v, h).
-    rot: Vec<[[f64; 2]; NODES]>,
-    rot_key: Option<[u64; 2]>,
-    /// Wavenumbers k_n = n π / L of the bridge this stepper was made for.
-    k: Vec<f64>,
-}
-
-impl ModalStepper {
-    pub fn new(bridge: &ModalBridge) -> Self {
-        ModalStepper {
-            cache: StepperCache::new(bridge.oscillators()),
-            fbuf: vec![[0.0; NODES]; bridge.n_modes()],
-            rot: vec![[[1.0, 0.0]; NODES]; bridge.n_modes()],
-            rot_key: None,
-            k: (1..=bridge.n_modes())
-                .map(|n| n as f64 * PI / bridge.params().length)
-                .collect(),
-        }
-    }
-
-    /// Largest sub-step that keeps the moving load's variation well resolved: the load on mode N
-    /// oscillates at N π vx / L, and the forcing interpolant needs a fraction of a radian per sub-step.
-    pub fn max_substep(bridge: &ModalBridge, vx: f64) -> f64 {
-        let rate = bridge.n_modes() as f64 * PI * vx.abs() / bridge.params().length;
-        if rate > 0.0 {
-            (0.25 / rate).min(1.0e-3)
-        } else {
-            1.0e-3
-        }
-    }
-
-    /// Advances (q, q̇) over [0, h] with the contact load `load(τ)` for τ in [0, h].
-    /// The path x(τ) must be monotone over the step (constant-speed contacts are).
-    pub fn advance(
-        &mut self,
-        bridge: &ModalBridge,
-        q: &mut [f64],
-        qd: &mut [f64],
-        h: f64,
-        load: impl FnMut(f64) -> PointLoad,
-    ) {
-        self.advance_at_speed(bridge, q, qd, h, None, load)
-    }
-
-    /// As [`ModalStepper::advance`]; `speed` = Some(v) promises x(τ) = x(0) + v τ, which lets the
-    /// shapes at the Gauss nodes come from one sine and cosine per mode and piece (the node values
-    /// then differ from direct evaluation by round-off only).
-    pub fn advance_at_speed(
-        &mut self,
-        bridge: &ModalBridge,
-        q: &mut [f64],
-        qd: &mut [f64],
-        h: f64,
-        speed: Option<f64>,
-        mut load: impl FnMut(f64) -> PointLoad,
-    ) {
-        let x0 = load(0.0).x;
-        let vx_est = (load(h).x - x0) / h;
-        let hmax = Self::max_substep(bridge, vx_est);
-        let nsub = substeps(h, hmax);
-        let hs = h / nsub as f64;
-        let length = bridge.params().length;
-        for s in 0..nsub {
-            let t0 = s as f64 * hs;
-            let xa = load(t0).x;
-            let xb = load(t0 + hs).x;
-            if xa * xb >= 0.0 && (xa - length) * (xb - length) >= 0.0 {
-                // No crossing of an edge: one piece (the same arithmetic as the general case).
-                let end = t0 + hs;
-                if end > t0 {
-                    self.advance_piece(bridge, q, qd, (t0, end - t0), speed, &mut load);
-                }
-                continue;
-            }
-            // Split the sub-step where the contact crosses x = 0 or x = L.
-            let mut cuts: Vec<f64> = Vec::new();
-            for edge in [0.0, length] {
-                if (xa - edge) * (xb - edge) < 0.0 {
-                    cuts.push(find_crossing(&mut load, t0, t0 + hs, edge));
-                }
-            }
-            cuts.sort_by(f64::total_cmp);
-            let mut start = t0;
-            for end in cuts.into_iter().chain(std::iter::once(t0 + hs)) {
-                if end > start {
-                    self.advance_piece(bridge, q, qd, (start, end - start), speed, &mut load);
-                }
-                start = end;
-            }
-        }
-    }
-
-    fn advance_piece(
-        &mut self,
-        bridge: &ModalBridge,
-        q: &mut [f64],
-        qd: &mut [f64],
-        (t0, h): (f64, f64),
-        speed: Option<f64>,
-        load: &mut impl FnMut(f64) -> PointLoad,
-    ) {
-        let nodes = GAUSS4_NODES.map(|c| load(t0 + c * h));
-        if let Some(v) = speed {
-            if nodes.iter().all(|l| bridge.on_span(l.x)) {
-                self.fill_at_speed(bridge, v, h, &nodes);
-                let st = self.cache.get(h);
-                for n in 0..q.len() {
-                    st[n].step(&mut q[n], &mut qd[n], &self.fbuf[n]);
-                }
-                return;
-            }
-        }
-        for f in self.fbuf.iter_mut() {
-            *f = [0.0; NODES];
-        }
-        for (i, l) in nodes.iter().enumerate() {
-            if bridge.on_span(l.x) {
-                for (n, f) in self.fbuf.iter_mut().enumerate() {
-                    f[i] = bridge.load_factor() * l.force * bridge.shape(n + 1, l.x).0;
-                }
-            }
-        }
-        let st = self.cache.get(h);
-        for n in 0..q.len() {
-            st[n].step(&mut q[n], &mut qd[n], &self.fbuf[n]);
-        }
-    }
-}
-
-impl ModalStepper {
-    /// The modal forces at the Gauss nodes of a piece of length `h` with every node on the span
-    /// and the contact at speed `v`: φ_n(x_i) = sin(k_n x_0 + k_n v (c_i − c_0) h) by angle
-    /// addition from sin and cos of k_n x_0, with the rotations cached per (v, h).
-    fn fill_at_speed(&mut self, bridge: &ModalBridge, v: f64, h: f64, nodes: &[PointLoad; NODES]) {
-        let key = [v.to_bits(), h.to_bits()];
-        if self.rot_key != Some(key) {
-            for (&k, r) in self.k.iter().zip(self.rot.iter_mut()) {
-                for (i, ri) in r.iter_mut().enumerate() {
-                    let (s, c) = (k * v * (GAUSS4_NODES[i] - GAUSS4_NODES[0]) * h).sin_cos();
-                    *ri = [c, s];
-                }
-            }
-            self.rot_key = Some(key);
-        }
-        let lf = bridge.load_factor();
-        let x0 = nodes[0].x;
-        for ((&k, f), r) in self.k.iter().zip(self.fbuf.iter_mut()).zip(&self.rot) {
-            let (s0, c0) = (k * x0).sin_cos();
-            for i in 0..NODES {
-                let phi = if i == 0 {
-                    s0
-                } else {
-                    s0 * r[i][0] + c0 * r[i][1]
-                };
-                f[i] = lf * nodes[i].force * phi;
-            }
-        }
-    }
-}
-
-/// The time in [a, b] where the load path crosses `edge` (bisection; the path is monotone).
-pub(crate) fn find_crossing(
-    load: &mut impl FnMut(f64) -> PointLoad,
-    mut a: f64,
-    mut b: f64,
-    edge: f64,
-) -> f64 {
-    let fa = load(a).x - edge;
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if m <= a || m >= b {
-            break;
-        }
-        if (load(m).x - edge) * fa > 0.0 {
-            a = m;
-        } else {
-            b = m;
-        }
-    }
-    0.5 * (a + b)
 }
 
 #[cfg(test)]
@@ -556,72 +387,5 @@ mod tests {
             &mut out,
         );
         assert_eq!(out, [0.0; 3]);
-    }
-
-    #[test]
-    fn modal_stepper_reproduces_fryba_moving_force() {
-        let params = BridgeParams {
-            damping: 0.0,
-            n_modes: 3,
-            ..Default::default()
-        };
-        let b = ModalBridge::new(params.clone()).unwrap();
-        let v = 160.0 / 3.6;
-        let p = 17_000.0 * 9.81;
-        let mut st = ModalStepper::new(&b);
-        let mut q = vec![0.0; 3];
-        let mut qd = vec![0.0; 3];
-        let h = 0.004;
-        let mut t = 0.0;
-        while t + h <= params.length / v {
-            st.advance(&b, &mut q, &mut qd, h, |s| PointLoad {
-                x: v * (t + s),
-                force: p,
-            });
-            t += h;
-        }
-        for n in 1..=3 {
-            let exact = crate::closed_form::fryba_modal(&params, p, v, n, t);
-            assert!(
-                (q[n - 1] - exact).abs() < 1e-10 * 5.6e-3,
-                "mode {n}: {} vs {exact}",
-                q[n - 1]
-            );
-        }
-    }
-
-    #[test]
-    fn constant_speed_path_matches_direct_shapes_to_round_off() {
-        // The angle-addition shapes of advance_at_speed against the direct sines of advance, for
-        // a contact that enters and leaves the span (pieces off the span and split at the edges
-        // take the direct path) with a varying force and damping, 10 modes.
-        let params = BridgeParams {
-            n_modes: 10,
-            ..Default::default()
-        };
-        let b = ModalBridge::new(params.clone()).unwrap();
-        let v = 160.0 / 3.6;
-        let x0 = -3.3;
-        let (mut a, mut b_) = (ModalStepper::new(&b), ModalStepper::new(&b));
-        let (mut qa, mut qda) = (vec![0.0; 10], vec![0.0; 10]);
-        let (mut qb, mut qdb) = (vec![0.0; 10], vec![0.0; 10]);
-        let h = 0.001;
-        let mut peak = 0.0f64;
-        let mut diff = 0.0f64;
-        for k in 0..900 {
-            let t = k as f64 * h;
-            let load = |s: f64| PointLoad {
-                x: x0 + v * (t + s),
-                force: 1.6e5 * (1.0 + 0.1 * (3.0 * (t + s)).sin()),
-            };
-            a.advance(&b, &mut qa, &mut qda, h, load);
-            b_.advance_at_speed(&b, &mut qb, &mut qdb, h, Some(v), load);
-            for (x, y) in qa.iter().zip(&qb) {
-                peak = peak.max(x.abs());
-                diff = diff.max((x - y).abs());
-            }
-        }
-        assert!(peak > 1e-4, "{peak}");
-        assert!(diff <= 1e-12 * peak, "{diff} vs peak {peak}");
     }
 }

@@ -16,10 +16,12 @@
 //! complement on the body DOF and a Sherman–Morrison update (two banded solves per step, no
 //! refactoring). The convective term makes the system non-symmetric; the update does not care.
 
-use super::coupled::{LoadModel, Outputs};
+use super::coupled::{
+    check_contacts, event_times, force_contacts, vehicle_contacts, Contact, LoadModel, Outputs,
+};
 use super::fe_beam::{ContactShape, FeBeam};
 use super::moving_force::Motion;
-use super::BridgeParams;
+use super::{BridgeParams, VehicleParams};
 use vbi_core::{Error, Result};
 use vbi_solvers::banded::{BandedCholesky, SymBanded};
 use vbi_solvers::{OdeProblem, SecondOrderProblem};
@@ -27,81 +29,138 @@ use vbi_solvers::{OdeProblem, SecondOrderProblem};
 /// Factorizations kept per (a, b, c) combination.
 const CACHE: usize = 8;
 
-/// FE bridge + load model + motion.
+/// FE bridge + contacts (moving forces and sprung masses) + the motion of the first contact.
 #[derive(Clone, Debug)]
 pub struct FeCoupledSystem {
     pub beam: FeBeam,
-    pub load: LoadModel,
     pub motion: Motion,
+    contacts: Vec<Contact>,
+    /// Body index (among the sprung masses) of each contact.
+    body: Vec<usize>,
+    bodies: usize,
     m_factor: BandedCholesky,
     cache: Vec<([u64; 3], BandedCholesky)>,
 }
 
+/// One sprung mass's terms in the effective matrix a M + b C + c K at one time.
+struct BodyTerms {
+    /// Index of the body DOF.
+    dof: usize,
+    shape: ContactShape,
+    /// b c_v + c k, c c_v v, a M, a M + σ, right-hand side of the body row.
+    sigma: f64,
+    rho: f64,
+    am: f64,
+    d: f64,
+    h: f64,
+}
+
+impl BodyTerms {
+    /// gᵀ z = σ Nᵀ z + ρ N'ᵀ z.
+    fn g_dot(&self, z: &[f64]) -> f64 {
+        self.sigma * self.shape.dot(z) + self.rho * self.shape.dot_slope(z)
+    }
+}
+
 impl FeCoupledSystem {
+    /// One contact (the seed's case): `load` at x0 + v t.
     pub fn new(beam: FeBeam, load: LoadModel, motion: Motion) -> Result<Self> {
+        Self::with_contacts(beam, motion, vec![Contact { offset: 0.0, load }])
+    }
+
+    /// Any number of contacts, contact j at x0 + v t − `contacts[j].offset`.
+    pub fn with_contacts(beam: FeBeam, motion: Motion, contacts: Vec<Contact>) -> Result<Self> {
         motion.validate()?;
-        if let LoadModel::Oscillator { vehicle, g } = &load {
-            vehicle.validate("vehicle.")?;
-            vbi_core::check_positive("g", *g)?;
-        }
+        let body = check_contacts(&contacts)?;
+        let bodies = contacts.iter().filter(|c| is_body(&c.load)).count();
         let m_factor = beam.mass_factor()?;
         Ok(FeCoupledSystem {
             beam,
-            load,
             motion,
+            contacts,
+            body,
+            bodies,
             m_factor,
             cache: Vec::new(),
         })
+    }
+
+    /// Moving forces: axle j at x0 + v t − d_j with load P_j, from (d_j, P_j) pairs.
+    pub fn moving_forces(beam: FeBeam, motion: Motion, axles: &[(f64, f64)]) -> Result<Self> {
+        Self::with_contacts(beam, motion, force_contacts(axles))
+    }
+
+    /// Sprung masses, one per axle: vehicle j at x0 + v t − d_j, from (d_j, vehicle) pairs.
+    pub fn sprung_masses(
+        beam: FeBeam,
+        motion: Motion,
+        vehicles: &[(f64, VehicleParams)],
+        g: f64,
+    ) -> Result<Self> {
+        Self::with_contacts(beam, motion, vehicle_contacts(vehicles, g))
     }
 
     pub fn params(&self) -> &BridgeParams {
         self.beam.params()
     }
 
-    fn has_body(&self) -> bool {
-        matches!(self.load, LoadModel::Oscillator { .. })
+    /// The contacts, first (leading) one first.
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts
     }
 
-    /// Number of second-order DOFs.
+    /// Number of second-order DOFs: the beam's, then one body per sprung mass.
     pub fn n_dof(&self) -> usize {
-        self.beam.n_dof() + usize::from(self.has_body())
+        self.beam.n_dof() + self.bodies
     }
 
-    fn shape(&self, t: f64) -> ContactShape {
-        self.beam.contact_shape(self.motion.x(t))
+    /// Position of contact `j` at time t.
+    pub fn contact_x(&self, j: usize, t: f64) -> f64 {
+        self.motion.x(t) - self.contacts[j].offset
     }
 
-    /// (w_c, ẇ_c) under the contact at t.
+    fn shape(&self, j: usize, t: f64) -> ContactShape {
+        self.beam.contact_shape(self.contact_x(j, t))
+    }
+
+    /// (w_c, ẇ_c) under a contact of shape `s`.
     fn contact_kinematics(&self, s: &ContactShape, d: &[f64], dd: &[f64]) -> (f64, f64) {
         (s.dot(d), s.dot(dd) + s.dot_slope(d) * self.motion.speed)
     }
 
-    /// Force on the beam for DOFs `d` and rates `dd` at t (before the on-span test).
-    pub fn contact_force(&self, t: f64, d: &[f64], dd: &[f64]) -> f64 {
-        match &self.load {
+    /// Force of contact `j` on the beam for DOFs `d` and rates `dd` at t (before the on-span
+    /// test).
+    pub fn contact_force_of(&self, j: usize, t: f64, d: &[f64], dd: &[f64]) -> f64 {
+        match &self.contacts[j].load {
             LoadModel::Force { p } => *p,
             LoadModel::Oscillator { vehicle, g } => {
-                let nb = self.beam.n_dof();
-                let (w, wd) = self.contact_kinematics(&self.shape(t), d, dd);
-                vehicle.contact_force(*g, d[nb], dd[nb], w, wd)
+                let b = self.beam.n_dof() + self.body[j];
+                let (w, wd) = self.contact_kinematics(&self.shape(j, t), d, dd);
+                vehicle.contact_force(*g, d[b], dd[b], w, wd)
             }
         }
+    }
+
+    /// Force of the first contact (see [`FeCoupledSystem::contact_force_of`]).
+    pub fn contact_force(&self, t: f64, d: &[f64], dd: &[f64]) -> f64 {
+        self.contact_force_of(0, t, d, dd)
     }
 
     /// Accelerations of all DOFs from the state (first-order form).
     fn accelerations(&self, t: f64, d: &[f64], dd: &[f64], acc: &mut [f64]) {
         let nb = self.beam.n_dof();
-        let s = self.shape(t);
-        let f = self.contact_force(t, d, dd);
+        acc[..nb].fill(0.0);
+        for j in 0..self.contacts.len() {
+            let f = self.contact_force_of(j, t, d, dd);
+            self.shape(j, t).add_to(f, &mut acc[..nb]);
+            if let LoadModel::Oscillator { vehicle, g } = &self.contacts[j].load {
+                acc[nb + self.body[j]] = (vehicle.mass * g - f) / vehicle.mass;
+            }
+        }
         let a = &mut acc[..nb];
-        a.fill(0.0);
-        s.add_to(f, a);
         self.beam.damping().mul_add(-1.0, &dd[..nb], a);
         self.beam.stiffness().mul_add(-1.0, &d[..nb], a);
         self.m_factor.solve_in_place(a);
-        if let LoadModel::Oscillator { vehicle, g } = &self.load {
-            acc[nb] = (vehicle.mass * g - f) / vehicle.mass;
-        }
     }
 
     /// Derived outputs from a first-order state y = [d, ḋ].
@@ -112,10 +171,11 @@ impl FeCoupledSystem {
         self.outputs_with(t, &y[..nd], &y[nd..], &acc)
     }
 
-    /// Derived outputs from DOFs, rates and accelerations.
+    /// Derived outputs from DOFs, rates and accelerations; the contact columns (`u`, `force`,
+    /// `x`, `w_contact`) are those of the first contact (`u` of the first sprung mass).
     pub fn outputs_with(&self, t: f64, d: &[f64], dd: &[f64], acc: &[f64]) -> Outputs {
         let nb = self.beam.n_dof();
-        let x = self.motion.x(t);
+        let x = self.contact_x(0, t);
         let on = self.beam.on_span(x);
         let mid = self.params().length / 2.0;
         let s = self.beam.contact_shape(x);
@@ -123,8 +183,8 @@ impl FeCoupledSystem {
             t,
             w_mid: self.beam.deflection(&d[..nb], mid),
             a_mid: self.beam.deflection(&acc[..nb], mid),
-            u: if self.has_body() { d[nb] } else { 0.0 },
-            force: if on || self.has_body() {
+            u: if self.bodies > 0 { d[nb] } else { 0.0 },
+            force: if on || is_body(&self.contacts[0].load) {
                 self.contact_force(t, d, dd)
             } else {
                 0.0
@@ -134,22 +194,19 @@ impl FeCoupledSystem {
         }
     }
 
-    /// Times where the contact enters or leaves the span.
+    /// Times where a contact enters or leaves the span.
     pub fn event_times(&self) -> Vec<f64> {
-        self.motion.span_events(self.params().length)
+        event_times(&self.motion, &self.contacts, &[0.0, self.params().length])
     }
 
-    /// Entry/exit plus the times the contact passes the inner nodes (the curvature of the shape
+    /// Entry/exit plus the times a contact passes an inner node (the curvature of the shape
     /// functions jumps there, so the first-order right-hand side has a kink).
     fn node_times(&self) -> Vec<f64> {
-        let mut t = self.event_times();
-        t.extend(
-            self.beam
-                .inner_nodes()
-                .filter_map(|x| self.motion.time_at(x))
-                .filter(|t| *t > 0.0),
-        );
-        t
+        let points: Vec<f64> = std::iter::once(0.0)
+            .chain(self.beam.inner_nodes())
+            .chain(std::iter::once(self.params().length))
+            .collect();
+        event_times(&self.motion, &self.contacts, &points)
     }
 
     /// Largest stable step of classic RK4 on this system (about 2.78/ω_max).
@@ -181,6 +238,45 @@ impl FeCoupledSystem {
         self.cache.push((key, f));
         Ok(self.cache.len() - 1)
     }
+
+    /// The body rows of a M + b C + c K at t with right-hand side `rhs`.
+    fn body_terms(
+        &self,
+        t: f64,
+        (a, b, c): (f64, f64, f64),
+        rhs: &[f64],
+    ) -> Result<Vec<BodyTerms>> {
+        let nb = self.beam.n_dof();
+        let mut terms = Vec::with_capacity(self.bodies);
+        for (j, contact) in self.contacts.iter().enumerate() {
+            let LoadModel::Oscillator { vehicle, .. } = &contact.load else {
+                continue;
+            };
+            let sigma = b * vehicle.damping + c * vehicle.stiffness;
+            let am = a * vehicle.mass;
+            let d = am + sigma;
+            if d == 0.0 || !d.is_finite() {
+                return Err(Error::Solver(format!(
+                    "singular body row {j} of the effective matrix at t = {t}"
+                )));
+            }
+            let dof = nb + self.body[j];
+            terms.push(BodyTerms {
+                dof,
+                shape: self.shape(j, t),
+                sigma,
+                rho: c * vehicle.damping * self.motion.speed,
+                am,
+                d,
+                h: rhs[dof],
+            });
+        }
+        Ok(terms)
+    }
+}
+
+fn is_body(load: &LoadModel) -> bool {
+    matches!(load, LoadModel::Oscillator { .. })
 }
 
 impl SecondOrderProblem for FeCoupledSystem {
@@ -190,41 +286,56 @@ impl SecondOrderProblem for FeCoupledSystem {
     fn mass_mul(&self, _t: f64, x: &[f64], out: &mut [f64]) {
         let nb = self.beam.n_dof();
         self.beam.mass().mul(&x[..nb], &mut out[..nb]);
-        if let LoadModel::Oscillator { vehicle, .. } = &self.load {
-            out[nb] = vehicle.mass * x[nb];
+        for (j, c) in self.contacts.iter().enumerate() {
+            if let LoadModel::Oscillator { vehicle, .. } = &c.load {
+                let b = nb + self.body[j];
+                out[b] = vehicle.mass * x[b];
+            }
         }
     }
     fn damping_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
         let nb = self.beam.n_dof();
         self.beam.damping().mul(&x[..nb], &mut out[..nb]);
-        if let LoadModel::Oscillator { vehicle, .. } = &self.load {
-            let s = self.shape(t);
-            let cv = vehicle.damping;
-            let nx = s.dot(&x[..nb]);
-            s.add_to(cv * (nx - x[nb]), &mut out[..nb]);
-            out[nb] = cv * (x[nb] - nx);
+        for (j, c) in self.contacts.iter().enumerate() {
+            if let LoadModel::Oscillator { vehicle, .. } = &c.load {
+                let b = nb + self.body[j];
+                let s = self.shape(j, t);
+                let cv = vehicle.damping;
+                let nx = s.dot(&x[..nb]);
+                s.add_to(cv * (nx - x[b]), &mut out[..nb]);
+                out[b] = cv * (x[b] - nx);
+            }
         }
     }
     fn stiffness_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
         let nb = self.beam.n_dof();
         self.beam.stiffness().mul(&x[..nb], &mut out[..nb]);
-        if let LoadModel::Oscillator { vehicle, .. } = &self.load {
-            let s = self.shape(t);
-            let (kv, cv, v) = (vehicle.stiffness, vehicle.damping, self.motion.speed);
-            let coupling = kv * s.dot(&x[..nb]) + cv * v * s.dot_slope(&x[..nb]);
-            s.add_to(coupling - kv * x[nb], &mut out[..nb]);
-            out[nb] = kv * x[nb] - coupling;
+        let v = self.motion.speed;
+        for (j, c) in self.contacts.iter().enumerate() {
+            if let LoadModel::Oscillator { vehicle, .. } = &c.load {
+                let b = nb + self.body[j];
+                let s = self.shape(j, t);
+                let (kv, cv) = (vehicle.stiffness, vehicle.damping);
+                let coupling = kv * s.dot(&x[..nb]) + cv * v * s.dot_slope(&x[..nb]);
+                s.add_to(coupling - kv * x[b], &mut out[..nb]);
+                out[b] = kv * x[b] - coupling;
+            }
         }
     }
     fn load(&self, t: f64, out: &mut [f64]) {
         let nb = self.beam.n_dof();
         out.fill(0.0);
-        let s = self.shape(t);
-        match &self.load {
-            LoadModel::Force { p } => s.add_to(*p, &mut out[..nb]),
-            LoadModel::Oscillator { vehicle, g } => s.add_to(vehicle.mass * g, &mut out[..nb]),
+        for (j, c) in self.contacts.iter().enumerate() {
+            let f = match &c.load {
+                LoadModel::Force { p } => *p,
+                LoadModel::Oscillator { vehicle, g } => vehicle.mass * g,
+            };
+            self.shape(j, t).add_to(f, &mut out[..nb]);
         }
     }
+    /// Solves (a M + b C + c K) x = rhs: the banded beam part A from the cached factor, each
+    /// body DOF eliminated (a Schur complement on its diagonal), and the rank-one contact terms
+    /// of the sprung masses on the span by a Woodbury update (one banded solve per contact).
     fn solve_combination(
         &mut self,
         t: f64,
@@ -236,55 +347,89 @@ impl SecondOrderProblem for FeCoupledSystem {
     ) -> Result<()> {
         let nb = self.beam.n_dof();
         let fi = self.factor(a, b, c)?;
-        let LoadModel::Oscillator { vehicle, .. } = &self.load else {
+        if self.bodies == 0 {
             x.copy_from_slice(rhs);
             self.cache[fi].1.solve_in_place(x);
             return Ok(());
-        };
-        let s = self.shape(t);
-        let (mv, cv, kv, v) = (
-            vehicle.mass,
-            vehicle.damping,
-            vehicle.stiffness,
-            self.motion.speed,
-        );
-        // [[A + N gᵀ, −σ N], [−gᵀ, d]] [x; y] = [f; h], g = σ N + ρ N'.
-        let sigma = b * cv + c * kv;
-        let rho = c * cv * v;
-        let d = a * mv + sigma;
-        if d == 0.0 || !d.is_finite() {
-            return Err(Error::Solver(format!(
-                "singular body row of the effective matrix at t = {t}"
-            )));
         }
-        let h = rhs[nb];
-        let kappa = a * mv / d;
-        let g_dot = |z: &[f64]| sigma * s.dot(z) + rho * s.dot_slope(z);
-        // (A + κ N gᵀ) x = f + (σ h / d) N, by Sherman–Morrison with z = A⁻¹ N.
+        // [[A + Σ N_j g_jᵀ, −σ_j N_j], [−g_jᵀ, d_j]] [x; y_j] = [f; h_j], g_j = σ_j N_j + ρ_j N'_j:
+        // (A + Σ κ_j N_j g_jᵀ) x = f + Σ (σ_j h_j / d_j) N_j with κ_j = a M_j / d_j.
+        let terms = self.body_terms(t, (a, b, c), rhs)?;
+        let kappa: Vec<f64> = terms.iter().map(|bt| bt.am / bt.d).collect();
         let fac = &self.cache[fi].1;
         let xb = &mut x[..nb];
         xb.copy_from_slice(&rhs[..nb]);
-        s.add_to(sigma * h / d, xb);
-        fac.solve_in_place(xb);
-        if s.len > 0 && kappa != 0.0 {
-            let mut z = vec![0.0; nb];
-            s.add_to(1.0, &mut z);
-            fac.solve_in_place(&mut z);
-            let den = 1.0 + kappa * g_dot(&z);
-            if !den.is_finite() || den.abs() <= 1e-14 {
-                return Err(Error::Solver(format!(
-                    "singular contact update of the effective matrix at t = {t}"
-                )));
-            }
-            let coef = kappa * g_dot(xb) / den;
-            xb.iter_mut().zip(&z).for_each(|(xi, zi)| *xi -= coef * zi);
+        for bt in &terms {
+            bt.shape.add_to(bt.sigma * bt.h / bt.d, xb);
         }
-        x[nb] = (h + g_dot(&x[..nb])) / d;
+        fac.solve_in_place(xb);
+        let active: Vec<usize> = (0..terms.len())
+            .filter(|&i| terms[i].shape.len > 0 && kappa[i] != 0.0)
+            .collect();
+        if !active.is_empty() {
+            let z: Vec<Vec<f64>> = active
+                .iter()
+                .map(|&i| {
+                    let mut z = vec![0.0; nb];
+                    terms[i].shape.add_to(1.0, &mut z);
+                    fac.solve_in_place(&mut z);
+                    z
+                })
+                .collect();
+            let y = woodbury_coefficients(&terms, &kappa, &active, &z, xb, t)?;
+            for (zi, yi) in z.iter().zip(y) {
+                xb.iter_mut().zip(zi).for_each(|(x, z)| *x -= yi * z);
+            }
+        }
+        for bt in &terms {
+            x[bt.dof] = (bt.h + bt.g_dot(&x[..nb])) / bt.d;
+        }
         Ok(())
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()
     }
+}
+
+/// y of the Woodbury update x = x_b − Σ y_j z_j: S y = r with S_ij = δ_ij + κ_i g_iᵀ z_j,
+/// r_i = κ_i g_iᵀ x_b (one contact: y = r / S, the Sherman–Morrison form).
+fn woodbury_coefficients(
+    terms: &[BodyTerms],
+    kappa: &[f64],
+    active: &[usize],
+    z: &[Vec<f64>],
+    xb: &[f64],
+    t: f64,
+) -> Result<Vec<f64>> {
+    let m = active.len();
+    let singular = || {
+        Error::Solver(format!(
+            "singular contact update of the effective matrix at t = {t}"
+        ))
+    };
+    let r: Vec<f64> = active
+        .iter()
+        .map(|&i| kappa[i] * terms[i].g_dot(xb))
+        .collect();
+    let s = nalgebra::DMatrix::from_fn(m, m, |i, j| {
+        let e = if i == j { 1.0 } else { 0.0 };
+        e + kappa[active[i]] * terms[active[i]].g_dot(&z[j])
+    });
+    if m == 1 {
+        let den = s[(0, 0)];
+        if !den.is_finite() || den.abs() <= 1e-14 {
+            return Err(singular());
+        }
+        return Ok(vec![r[0] / den]);
+    }
+    let y = s
+        .lu()
+        .solve(&nalgebra::DVector::from_vec(r))
+        .ok_or_else(singular)?;
+    if y.iter().any(|v| !v.is_finite()) {
+        return Err(singular());
+    }
+    Ok(y.iter().copied().collect())
 }
 
 /// First-order form y = [d, ḋ] for RK4/RK45.

@@ -7,9 +7,11 @@
 //! any co-simulation coupling error) instead of Newmark's O(h²). Pieces of a step are split where
 //! the contact crosses a node (the shape functions' curvature jumps there) or a support.
 
-use super::bridge::{find_crossing, BridgeParams, PointLoad};
+use super::bridge::{BridgeParams, PointLoad};
+use super::contact::{find_crossing, ContactPath};
 use super::fe_beam::{FeBeam, FeOptions};
-use super::sdof::{substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
+use super::modal_step::{fastest, Loads, OneLoad, Paths};
+use super::sdof::{bounded_substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
 use vbi_core::{Error, Result};
 
 /// Largest element count of the modal FE form: set-up (closed-form modes, O(N²)) and each step
@@ -138,12 +140,14 @@ impl FeModes {
     }
 }
 
-/// Exact modal time stepping of the FE beam under one moving contact.
+/// Exact modal time stepping of the FE beam under moving contacts.
 #[derive(Clone, Debug)]
 pub struct FeModalStepper {
     cache: StepperCache,
     fbuf: Vec<[f64; NODES]>,
     vbuf: Vec<f64>,
+    /// Crossing times of a sub-step (kept to avoid allocating).
+    cuts: Vec<f64>,
 }
 
 impl FeModalStepper {
@@ -152,6 +156,7 @@ impl FeModalStepper {
             cache: StepperCache::new(modes.oscillators()),
             fbuf: vec![[0.0; NODES]; modes.n_modes()],
             vbuf: vec![0.0; modes.n_modes()],
+            cuts: Vec::new(),
         }
     }
 
@@ -164,72 +169,131 @@ impl FeModalStepper {
         q: &mut [f64],
         qd: &mut [f64],
         h: f64,
-        mut load: impl FnMut(f64) -> PointLoad,
-    ) {
-        let le = modes.beam.element_length();
-        let length = modes.beam.params().length;
-        let x0 = load(0.0).x;
-        let vx = ((load(h).x - x0) / h).abs();
-        let hmax = if vx > 0.0 {
-            (0.25 * le / vx).min(1.0e-3)
-        } else {
-            1.0e-3
-        };
-        let nsub = substeps(h, hmax);
+        load: impl FnMut(f64) -> PointLoad,
+    ) -> Result<()> {
+        self.advance_loads(modes, q, qd, h, &mut OneLoad { load, speed: None })
+    }
+
+    /// Advances (q, q̇) over [0, h] under the contacts moving along `paths`.
+    pub fn advance_paths(
+        &mut self,
+        modes: &FeModes,
+        q: &mut [f64],
+        qd: &mut [f64],
+        h: f64,
+        paths: &[ContactPath],
+    ) -> Result<()> {
+        self.advance_loads(modes, q, qd, h, &mut Paths(paths))
+    }
+
+    /// Advances (q, q̇) over [0, h] under `loads`; refused (nothing changed) when the step would
+    /// need more sub-steps than [`MAX_STEP_WORK`](super::sdof::MAX_STEP_WORK) allows.
+    pub fn advance_loads<L: Loads + ?Sized>(
+        &mut self,
+        modes: &FeModes,
+        q: &mut [f64],
+        qd: &mut [f64],
+        h: f64,
+        loads: &mut L,
+    ) -> Result<()> {
+        let nsub = Self::plan(modes, h, loads)?;
         let hs = h / nsub as f64;
+        let mut cuts = std::mem::take(&mut self.cuts);
         for s in 0..nsub {
             let t0 = s as f64 * hs;
             let t1 = t0 + hs;
-            let (xa, xb) = (load(t0).x, load(t1).x);
-            // Nodes (supports included) strictly crossed during the sub-step.
-            let mut cuts: Vec<f64> = Vec::new();
-            let j0 = (xa.min(xb) / le).ceil().max(0.0) as i64;
-            let j1 = (xa.max(xb) / le).floor().min(modes.beam.elements() as f64) as i64;
-            for j in j0..=j1 {
-                let edge = if j as usize == modes.beam.elements() {
-                    length
-                } else {
-                    j as f64 * le
-                };
-                if (xa - edge) * (xb - edge) < 0.0 {
-                    cuts.push(find_crossing(&mut load, t0, t1, edge));
-                }
+            cuts.clear();
+            for j in 0..loads.count() {
+                node_crossings(modes.beam(), &mut |t| loads.load(j, t).x, t0, t1, &mut cuts);
             }
             cuts.sort_by(f64::total_cmp);
             let mut start = t0;
-            for end in cuts.into_iter().chain(std::iter::once(t1)) {
+            for end in cuts.iter().copied().chain(std::iter::once(t1)) {
                 if end > start {
-                    self.advance_piece(modes, q, qd, start, end - start, &mut load);
+                    self.advance_piece(modes, q, qd, start, end - start, loads);
                 }
                 start = end;
             }
         }
+        self.cuts = cuts;
+        Ok(())
     }
 
-    fn advance_piece(
+    /// The number of sub-steps of a step of length `h`: at most 1 ms and a quarter of the time
+    /// the fastest contact takes to cross an element (bounded).
+    fn plan<L: Loads + ?Sized>(modes: &FeModes, h: f64, loads: &mut L) -> Result<usize> {
+        let le = modes.beam.element_length();
+        let (vmax, fastest) = fastest(loads, h);
+        let hmax = if vmax > 0.0 {
+            (0.25 * le / vmax).min(1.0e-3)
+        } else if vmax == 0.0 {
+            1.0e-3
+        } else {
+            f64::NAN
+        };
+        let work = modes.n_modes() * loads.count().max(1);
+        bounded_substeps(h, hmax, work, || {
+            format!(
+                "contact {} moves at {vmax:e} m/s over elements of {le} m, {} mode(s), {} contact(s)",
+                fastest + 1,
+                modes.n_modes(),
+                loads.count()
+            )
+        })
+    }
+
+    fn advance_piece<L: Loads + ?Sized>(
         &mut self,
         modes: &FeModes,
         q: &mut [f64],
         qd: &mut [f64],
         t0: f64,
         h: f64,
-        load: &mut impl FnMut(f64) -> PointLoad,
+        loads: &mut L,
     ) {
         for f in self.fbuf.iter_mut() {
             *f = [0.0; NODES];
         }
-        for (i, c) in GAUSS4_NODES.iter().enumerate() {
-            let l = load(t0 + c * h);
-            if modes.beam.on_span(l.x) {
-                modes.values(l.x, &mut self.vbuf);
-                for (f, v) in self.fbuf.iter_mut().zip(&self.vbuf) {
-                    f[i] = l.force * v;
+        for j in 0..loads.count() {
+            for (i, c) in GAUSS4_NODES.iter().enumerate() {
+                let l = loads.load(j, t0 + c * h);
+                if modes.beam.on_span(l.x) {
+                    modes.values(l.x, &mut self.vbuf);
+                    for (f, v) in self.fbuf.iter_mut().zip(&self.vbuf) {
+                        f[i] += l.force * v;
+                    }
                 }
             }
         }
         let st = self.cache.get(h);
         for n in 0..q.len() {
             st[n].step(&mut q[n], &mut qd[n], &self.fbuf[n]);
+        }
+    }
+}
+
+/// Pushes onto `cuts` the times in (t0, t1) where the contact at `x(τ)` strictly crosses a node
+/// of the beam (supports included).
+fn node_crossings(
+    beam: &FeBeam,
+    x: &mut impl FnMut(f64) -> f64,
+    t0: f64,
+    t1: f64,
+    cuts: &mut Vec<f64>,
+) {
+    let le = beam.element_length();
+    let length = beam.params().length;
+    let (xa, xb) = (x(t0), x(t1));
+    let j0 = (xa.min(xb) / le).ceil().max(0.0) as i64;
+    let j1 = (xa.max(xb) / le).floor().min(beam.elements() as f64) as i64;
+    for j in j0..=j1 {
+        let edge = if j as usize == beam.elements() {
+            length
+        } else {
+            j as f64 * le
+        };
+        if (xa - edge) * (xb - edge) < 0.0 {
+            cuts.push(find_crossing(x, t0, t1, edge));
         }
     }
 }

@@ -14,18 +14,24 @@
 
 pub mod bridge;
 pub mod closed_form;
+pub mod contact;
 pub mod coupled;
+pub mod dynamics;
 pub mod fe_beam;
 pub mod fe_coupled;
 pub mod fe_modal;
+pub mod modal_step;
 pub mod moving_force;
 pub mod sdof;
 pub mod vehicle;
 
-pub use bridge::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
+pub use bridge::{BridgeParams, ModalBridge, PointLoad, MAX_MODES};
+pub use contact::ContactPath;
 pub use coupled::{CoupledSystem, LoadModel, Outputs};
+pub use dynamics::{bridge_dynamics, AnyDynamics, BridgeDynamics, FeDynamics, ModalDynamics};
 pub use fe_beam::{FeBeam, FeDamping, FeOptions};
 pub use fe_coupled::FeCoupledSystem;
 pub use fe_modal::{FeModalStepper, FeModes};
+pub use modal_step::ModalStepper;
 pub use moving_force::{Motion, MovingForce};
 pub use vehicle::{VehicleParams, VehicleStepper};

@@ -8,6 +8,8 @@
 //! Both the modal bridge (one oscillator per mode) and the sprung-mass vehicle use it inside their
 //! FMUs, so that the FMUs' internal integration error stays far below any coupling error.
 
+use vbi_core::{Error, Result};
+
 /// Number of interpolation nodes of the forcing over one step.
 pub const NODES: usize = 4;
 
@@ -194,6 +196,50 @@ pub fn substeps(h: f64, hmax: f64) -> usize {
     } else {
         (h / hmax - SUBSTEP_SLACK).ceil().max(1.0) as usize
     }
+}
+
+/// Most work one step may take, in oscillator updates (one mode advanced over one sub-step under
+/// one contact; each sub-step also costs [`SUBSTEP_OVERHEAD`]). Every sub-step count derived
+/// from a step size, a contact speed or a stiffness is checked against it before the loop starts
+/// ([`bounded_substeps`]), so a step always returns: at 10–50 ns per update this is about a second
+/// of work (one mode under one contact: 5.5e6 sub-steps, an hour and a half at 1 ms; 1000 modes:
+/// 50 s at 1 ms).
+pub const MAX_STEP_WORK: f64 = 5.0e7;
+
+/// The cost of a sub-step beyond its oscillator updates, in the same units.
+pub const SUBSTEP_OVERHEAD: usize = 8;
+
+/// [`substeps`] of a step of length `h` with sub-steps of at most `hmax`, each costing `work`
+/// oscillator updates; an error when the step would cost more than [`MAX_STEP_WORK`] (or `h` or
+/// `hmax` is not a positive number), naming the step and `what` set the sub-step (a speed, a
+/// frequency).
+#[inline]
+pub fn bounded_substeps(
+    h: f64,
+    hmax: f64,
+    work: usize,
+    what: impl FnOnce() -> String,
+) -> Result<usize> {
+    let cost = (work + SUBSTEP_OVERHEAD) as f64;
+    // The common case first: a step that fits in one sub-step needs no division.
+    if h > 0.0 && h <= hmax * (1.0 + SUBSTEP_SLACK) && cost <= MAX_STEP_WORK {
+        return Ok(1);
+    }
+    if h > 0.0 && hmax > 0.0 && h / hmax * cost <= MAX_STEP_WORK {
+        return Ok(substeps(h, hmax));
+    }
+    Err(too_much_work(h, hmax, work, &what()))
+}
+
+#[cold]
+#[inline(never)]
+fn too_much_work(h: f64, hmax: f64, work: usize, what: &str) -> Error {
+    Error::Solver(format!(
+        "a step of {h:e} s needs {:.3e} sub-steps of at most {hmax:.3e} s ({what}), {work} \
+         oscillator update(s) each: more than the {MAX_STEP_WORK:e} allowed in one step (about a \
+         second of work); take shorter steps",
+        h / hmax
+    ))
 }
 
 /// Precomputed exact step of one [`Oscillator`] over a fixed length `h`.

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::sdof::{substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
+use super::sdof::{bounded_substeps, Oscillator, StepperCache, GAUSS4_NODES, NODES};
 use vbi_core::{check_non_negative, check_positive, Result};
 
 /// Vehicle parameters (SI). JSON names: `M`, `k`, `c`.
@@ -70,6 +70,18 @@ impl VehicleParams {
     pub fn contact_force(&self, g: f64, u: f64, ud: f64, w: f64, wd: f64) -> f64 {
         self.mass * g + self.suspension_force(u, ud, w, wd)
     }
+
+    /// Body acceleration ü and its next two time derivatives (u⃛, u⁗) when the contact moves as
+    /// `w` = [w_c, ẇ_c, ẅ_c] and `wd` = [ẇ_c, its first and second time derivatives] (two inputs,
+    /// each with its own derivatives: what an FMU with inputs `contact.w`, `contact.v` knows).
+    /// Differentiating M ü + c_v (u̇ − ẇ_c) + k (u − w_c) = 0 twice.
+    pub fn body_derivatives(&self, u: f64, ud: f64, w: [f64; 3], wd: [f64; 3]) -> [f64; 3] {
+        let (m, c, k) = (self.mass, self.damping, self.stiffness);
+        let a = self.acceleration(u, ud, w[0], wd[0]);
+        let j = -(c * (a - wd[1]) + k * (ud - w[1])) / m;
+        let s = -(c * (j - wd[2]) + k * (a - w[2])) / m;
+        [a, j, s]
+    }
 }
 
 /// Exact stepping of the vehicle body under a prescribed contact motion, for the Vehicle FMU.
@@ -92,16 +104,26 @@ impl VehicleStepper {
     }
 
     /// Advances (u, u̇) over [0, h]; `contact(τ)` returns (w_c, ẇ_c) at τ ∈ [0, h].
-    /// Sub-steps keep ω h ≤ 0.1 so the forcing interpolant is resolved to round-off level.
+    /// Sub-steps keep ω h ≤ 0.1 so the forcing interpolant is resolved to round-off level; a step
+    /// that would need more than [`MAX_STEP_WORK`](super::sdof::MAX_STEP_WORK) of them is refused
+    /// (with the frequency and the parameters that set it), nothing changed.
     pub fn advance(
         &mut self,
         u: &mut f64,
         ud: &mut f64,
         h: f64,
         mut contact: impl FnMut(f64) -> (f64, f64),
-    ) {
+    ) -> Result<()> {
         let hmax = self.hmax;
-        let nsub = substeps(h, hmax);
+        let nsub = bounded_substeps(h, hmax, 1, || {
+            let p = &self.params;
+            format!(
+                "suspension frequency sqrt(k/M) = {:.3e} rad/s from k = {:e} N/m, M = {:e} kg",
+                p.omega(),
+                p.stiffness,
+                p.mass
+            )
+        })?;
         let hs = h / nsub as f64;
         let st = &self.cache.get(hs)[0];
         let p = &self.params;
@@ -114,5 +136,6 @@ impl VehicleStepper {
             }
             st.step(u, ud, &f);
         }
+        Ok(())
     }
 }

@@ -1,0 +1,691 @@
+//! The generic FMU model over a variable table: parameters, inputs, output caches and FMU states
+//! are kept by [`TableModel`] from the table; a model supplies only its physics glue ([`Glue`]).
+//!
+//! This is the split of the Reference FMUs' `fmi2Functions.c` (generic) and `model.c` +
+//! `config.h` (per model): a model is its table (`config.h`: the variables, their value
+//! references, start values, rules and dependencies) and a [`Glue`] (`model.c`: build the physics
+//! from the parameters, step it, compute the outputs), with the physics itself in `vbi-physics`.
+//!
+//! Outputs are cached: the first read after a change computes them, later reads reuse them. A
+//! new input value marks stale only the outputs that depend on it (the table's `depends_on`, the
+//! same data as the XML's ModelStructure), so a glue can update those alone (the Bridge's
+//! `midspan.a` after a new contact force).
+
+use std::cell::RefCell;
+
+use crate::model::{check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot};
+use crate::variables::{Causality, Table, VarType, Variable};
+use vbi_core::{Error, Result};
+
+/// Where a variable's value lives in a [`TableModel`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Slot {
+    /// A Real parameter, index into the Real parameter values.
+    Real(usize),
+    /// An Integer parameter.
+    Int(usize),
+    /// A Real input.
+    Input(usize),
+    /// A Real output.
+    Output(usize),
+}
+
+/// No slot (a value reference that is not in the table).
+const NO_SLOT: u32 = u32::MAX;
+const INDEX_BITS: u32 = (1 << 30) - 1;
+
+impl Slot {
+    /// Packed into a `u32`: the kind in the two top bits, the index below.
+    fn pack(self) -> u32 {
+        let (kind, i) = match self {
+            Slot::Real(i) => (0, i),
+            Slot::Int(i) => (1, i),
+            Slot::Input(i) => (2, i),
+            Slot::Output(i) => (3, i),
+        };
+        (kind << 30) | i as u32
+    }
+    #[inline]
+    fn unpack(s: u32) -> Option<Slot> {
+        let i = (s & INDEX_BITS) as usize;
+        match s >> 30 {
+            _ if s == NO_SLOT => None,
+            0 => Some(Slot::Real(i)),
+            1 => Some(Slot::Int(i)),
+            2 => Some(Slot::Input(i)),
+            _ => Some(Slot::Output(i)),
+        }
+    }
+}
+
+/// Most outputs a table may have (the width of a [`Mask`]).
+pub const MAX_OUTPUTS: usize = 256;
+
+/// A set of outputs, by their index among the table's outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Mask([u64; MAX_OUTPUTS / 64]);
+
+impl Mask {
+    /// Every output.
+    pub const ALL: Mask = Mask([u64::MAX; MAX_OUTPUTS / 64]);
+    /// No output.
+    pub const NONE: Mask = Mask([0; MAX_OUTPUTS / 64]);
+    /// Output `i` alone.
+    pub fn one(i: usize) -> Mask {
+        let mut m = Mask::NONE;
+        m.0[i / 64] = 1 << (i % 64);
+        m
+    }
+    /// Is output `i` in the set?
+    #[inline]
+    pub fn has(&self, i: usize) -> bool {
+        (self.0[i / 64] >> (i % 64)) & 1 == 1
+    }
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        *self == Mask::NONE
+    }
+    /// Adds the outputs of `other`.
+    #[inline]
+    pub fn add(&mut self, other: &Mask) {
+        for (a, b) in self.0.iter_mut().zip(other.0) {
+            *a |= b;
+        }
+    }
+}
+
+/// A table digested for the generic model: value reference → slot, the rows of each kind, and
+/// the outputs each input affects.
+#[derive(Debug)]
+pub struct Layout {
+    table: Table,
+    /// [`Slot::pack`] of each value reference ([`NO_SLOT`] for none).
+    slots: Vec<u32>,
+    reals: Vec<&'static Variable>,
+    ints: Vec<&'static Variable>,
+    inputs: Vec<&'static Variable>,
+    outputs: Vec<&'static Variable>,
+    /// For each input, the outputs that depend on it directly.
+    affects: Vec<Mask>,
+}
+
+impl Layout {
+    /// The layout of `table`; panics on a table that is not well formed (duplicate value
+    /// references, a dependency that is not an input, too many outputs), which the tables'
+    /// tests rule out.
+    pub fn new(table: Table) -> Self {
+        let len = table.vars().iter().map(|v| v.vr as usize + 1).max();
+        let mut l = Layout {
+            table,
+            slots: vec![NO_SLOT; len.unwrap_or(0)],
+            reals: Vec::new(),
+            ints: Vec::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            affects: Vec::new(),
+        };
+        for v in table.vars() {
+            let slot = match (v.causality, v.ty) {
+                (Causality::Parameter, VarType::Real) => Slot::Real(push(&mut l.reals, v)),
+                (Causality::Parameter, VarType::Integer) => Slot::Int(push(&mut l.ints, v)),
+                (Causality::Input, VarType::Real) => Slot::Input(push(&mut l.inputs, v)),
+                (Causality::Output, VarType::Real) => Slot::Output(push(&mut l.outputs, v)),
+                other => panic!("{}: {other:?} variables are not supported", v.name),
+            };
+            let s = &mut l.slots[v.vr as usize];
+            assert!(*s == NO_SLOT, "{}: duplicate value reference", v.name);
+            *s = slot.pack();
+        }
+        assert!(
+            l.outputs.len() <= MAX_OUTPUTS,
+            "more than {MAX_OUTPUTS} outputs"
+        );
+        l.affects = vec![Mask::NONE; l.inputs.len()];
+        for (o, v) in l.outputs.iter().enumerate() {
+            for d in v.depends_on {
+                let i = l.inputs.iter().position(|x| x.name == *d);
+                let i = i.unwrap_or_else(|| panic!("{}: dependency {d} is not an input", v.name));
+                l.affects[i].add(&Mask::one(o));
+            }
+        }
+        l
+    }
+
+    /// The layout of `table`, stored for the life of the process (one per model variant).
+    pub fn leak(table: Table) -> &'static Layout {
+        Box::leak(Box::new(Layout::new(table)))
+    }
+
+    pub fn table(&self) -> Table {
+        self.table
+    }
+    /// The Real parameter rows, in the order of their values.
+    pub fn real_params(&self) -> &[&'static Variable] {
+        &self.reals
+    }
+    /// The Real input rows, in the order of the inputs.
+    pub fn inputs(&self) -> &[&'static Variable] {
+        &self.inputs
+    }
+    /// The Real output rows, in the order of the output values.
+    pub fn outputs(&self) -> &[&'static Variable] {
+        &self.outputs
+    }
+
+    #[inline]
+    fn slot(&self, vr: u32) -> Option<Slot> {
+        Slot::unpack(self.slots.get(vr as usize).copied().unwrap_or(NO_SLOT))
+    }
+}
+
+fn push(rows: &mut Vec<&'static Variable>, v: &'static Variable) -> usize {
+    rows.push(v);
+    rows.len() - 1
+}
+
+/// The parameter values of a model, by value reference.
+#[derive(Clone, Copy, Debug)]
+pub struct Params<'a> {
+    layout: &'a Layout,
+    reals: &'a [f64],
+    ints: &'a [i32],
+}
+
+impl Params<'_> {
+    /// The layout of the model's table.
+    pub fn layout(&self) -> &Layout {
+        self.layout
+    }
+    /// A Real parameter's value; panics on a value reference that is not one (glue code names
+    /// its own table's constants, which the tests cover).
+    pub fn real(&self, vr: u32) -> f64 {
+        match self.layout.slot(vr) {
+            Some(Slot::Real(i)) => self.reals[i],
+            other => panic!("value reference {vr} is not a Real parameter ({other:?})"),
+        }
+    }
+    /// An Integer parameter's value (panics as [`Params::real`]).
+    pub fn int(&self, vr: u32) -> i32 {
+        match self.layout.slot(vr) {
+            Some(Slot::Int(i)) => self.ints[i],
+            other => panic!("value reference {vr} is not an Integer parameter ({other:?})"),
+        }
+    }
+}
+
+/// What the glue sees of the model at a communication point.
+#[derive(Clone, Copy, Debug)]
+pub struct Ctx<'a> {
+    /// Model time (s).
+    pub t: f64,
+    /// The inputs (table order of the inputs), each a polynomial over the coming step.
+    pub inputs: &'a [InputPoly],
+    pub params: Params<'a>,
+}
+
+/// The physics glue of one FMU model: build the physics from the parameters, step it, compute
+/// the outputs. Everything FMI (value references, causality, states, caching) is
+/// [`TableModel`]'s.
+pub trait Glue: Sized + Send {
+    /// The physics for these parameter values, each already checked by its row's rule and
+    /// [`Glue::check_param`]; rules between parameters are checked here (the error names them).
+    fn build(p: &Params) -> Result<Self>;
+    /// A model-specific rule for one parameter value, beyond its row's
+    /// [`Check`](crate::variables::Check).
+    fn check_param(_vr: u32, _v: f64) -> Result<()> {
+        Ok(())
+    }
+    /// Computes the output values into `out` (order of the table's outputs); at least those
+    /// in `stale` (the others hold their last values, still valid).
+    fn outputs(&self, c: &Ctx, stale: &Mask, out: &mut [f64]);
+    /// The first and second time derivatives of every output along the inputs' polynomials.
+    fn output_derivatives(&self, c: &Ctx, out: &mut [[f64; 2]]);
+    /// Advances the physics from `c.t` by `h` under the inputs' polynomials; on an error nothing
+    /// has changed.
+    fn step(&mut self, c: &Ctx, h: f64) -> Result<()>;
+    /// Moves the inputs to the end of a step of length `h` (each polynomial re-expanded there);
+    /// called right after a successful [`Glue::step`].
+    fn advance_inputs(&mut self, inputs: &mut [InputPoly], h: f64) {
+        for i in inputs.iter_mut() {
+            i.advance(h);
+        }
+    }
+    /// Appends the physical state to `out`.
+    fn state(&self, out: &mut Vec<f64>);
+    /// Restores a state written by [`Glue::state`] of the same physics.
+    fn set_state(&mut self, s: &[f64]) -> Result<()>;
+    /// True when every state value is finite.
+    fn state_is_finite(&self) -> bool;
+}
+
+/// The cached output values and which of them are stale.
+#[derive(Clone, Debug)]
+struct OutputCache {
+    values: Vec<f64>,
+    stale: Mask,
+    /// Output derivatives (orders 1 and 2), valid when `derivatives_valid`.
+    derivatives: Vec<[f64; 2]>,
+    derivatives_valid: bool,
+}
+
+impl OutputCache {
+    fn new(n: usize) -> Self {
+        OutputCache {
+            values: vec![0.0; n],
+            stale: Mask::ALL,
+            derivatives: vec![[0.0; 2]; n],
+            derivatives_valid: false,
+        }
+    }
+    #[inline]
+    fn forget(&mut self) {
+        self.stale = Mask::ALL;
+        self.derivatives_valid = false;
+    }
+}
+
+/// An FMU model from a variable table and a [`Glue`].
+pub struct TableModel<G: Glue> {
+    layout: &'static Layout,
+    reals: Vec<f64>,
+    ints: Vec<i32>,
+    inputs: Vec<InputPoly>,
+    t: f64,
+    glue: G,
+    /// A rule between parameters that the current values break (checked when leaving
+    /// initialization mode and at every step).
+    conflict: Option<String>,
+    cache: RefCell<OutputCache>,
+    panic_armed: bool,
+}
+
+impl<G: Glue> TableModel<G> {
+    /// A fresh model with the table's start values.
+    pub fn from_layout(layout: &'static Layout) -> Result<Self> {
+        let start = |v: &&Variable| v.start.unwrap_or(0.0);
+        let reals: Vec<f64> = layout.reals.iter().map(start).collect();
+        let ints: Vec<i32> = layout.ints.iter().map(|v| start(v) as i32).collect();
+        let inputs = layout
+            .inputs
+            .iter()
+            .map(|v| InputPoly::new(start(v)))
+            .collect();
+        let glue = G::build(&Params {
+            layout,
+            reals: &reals,
+            ints: &ints,
+        })?;
+        Ok(TableModel {
+            layout,
+            reals,
+            ints,
+            inputs,
+            t: 0.0,
+            glue,
+            conflict: None,
+            cache: RefCell::new(OutputCache::new(layout.outputs.len())),
+            panic_armed: false,
+        })
+    }
+
+    pub fn layout(&self) -> &'static Layout {
+        self.layout
+    }
+    /// The physics glue.
+    pub fn glue(&self) -> &G {
+        &self.glue
+    }
+    /// The inputs, in the table order of the inputs.
+    pub fn inputs(&self) -> &[InputPoly] {
+        &self.inputs
+    }
+
+    fn params(&self) -> Params<'_> {
+        Params {
+            layout: self.layout,
+            reals: &self.reals,
+            ints: &self.ints,
+        }
+    }
+
+    /// What the glue sees now.
+    pub fn ctx(&self) -> Ctx<'_> {
+        Ctx {
+            t: self.t,
+            inputs: &self.inputs,
+            params: self.params(),
+        }
+    }
+
+    /// Rebuilds the physics after a parameter change; a broken rule between parameters is kept
+    /// as the conflict (reported when initialization ends or a step is asked for).
+    fn rebuild(&mut self) -> Result<()> {
+        match G::build(&self.params()) {
+            Ok(g) => {
+                self.glue = g;
+                self.conflict = None;
+            }
+            Err(e @ Error::InvalidParameter { .. }) => self.conflict = Some(e.to_string()),
+            Err(e) => return Err(e),
+        }
+        self.cache.get_mut().forget();
+        Ok(())
+    }
+
+    /// The conflict between parameters, as an error.
+    fn check_conflict(&self) -> Result<()> {
+        match &self.conflict {
+            None => Ok(()),
+            Some(c) => Err(Error::Fmi(c.clone())),
+        }
+    }
+
+    /// Brings the stale output values up to date.
+    #[inline]
+    fn refresh(&self) -> Result<()> {
+        let mut c = self.cache.borrow_mut();
+        if !c.stale.is_empty() {
+            self.check_conflict()?;
+            let OutputCache { values, stale, .. } = &mut *c;
+            self.glue.outputs(&self.ctx(), stale, values);
+            *stale = Mask::NONE;
+        }
+        Ok(())
+    }
+
+    /// The output values (refreshed), in the table order of the outputs.
+    pub fn output_values(&self) -> Result<Vec<f64>> {
+        self.refresh()?;
+        Ok(self.cache.borrow().values.clone())
+    }
+
+    /// Input `i` changed: its dependent outputs and all derivatives are stale.
+    #[inline]
+    fn input_changed(&mut self, i: usize) {
+        let c = self.cache.get_mut();
+        c.stale.add(&self.layout.affects[i]);
+        c.derivatives_valid = false;
+    }
+
+    /// [`Model::get_reals`] one value at a time (while the parameters conflict: the outputs are
+    /// errors, the parameters and inputs readable).
+    #[cold]
+    fn get_reals_one_by_one(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = self.get_real(vr)?;
+        }
+        Ok(())
+    }
+
+    /// Checks a parameter value against its row and the glue's rule.
+    fn check_param(&self, v: &Variable, x: f64) -> Result<()> {
+        v.check.check(v, x)?;
+        G::check_param(v.vr, x)
+    }
+}
+
+impl<G: Glue> Model for TableModel<G> {
+    fn table(&self) -> Table {
+        self.layout.table
+    }
+    fn time(&self) -> f64 {
+        self.t
+    }
+    fn set_time(&mut self, t: f64) {
+        self.t = t;
+    }
+
+    #[inline]
+    fn get_real(&self, vr: u32) -> Result<f64> {
+        match self.layout.slot(vr) {
+            Some(Slot::Output(i)) => {
+                self.refresh()?;
+                Ok(self.cache.borrow().values[i])
+            }
+            Some(Slot::Real(i)) => Ok(self.reals[i]),
+            Some(Slot::Input(i)) => Ok(self.inputs[i].value),
+            Some(Slot::Int(_)) => Err(Error::Fmi(format!(
+                "value reference {vr} is an Integer variable"
+            ))),
+            None => Err(unknown_vr(vr)),
+        }
+    }
+
+    /// One borrow of the cache (refreshed when stale), then the values: one model call per
+    /// `fmi2GetReal`.
+    #[inline]
+    fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        if self.conflict.is_some() {
+            return self.get_reals_one_by_one(vrs, out);
+        }
+        let mut c = self.cache.borrow_mut();
+        if !c.stale.is_empty() {
+            let OutputCache { values, stale, .. } = &mut *c;
+            self.glue.outputs(&self.ctx(), stale, values);
+            *stale = Mask::NONE;
+        }
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = match self.layout.slot(vr) {
+                Some(Slot::Output(i)) => c.values[i],
+                Some(Slot::Real(i)) => self.reals[i],
+                Some(Slot::Input(i)) => self.inputs[i].value,
+                _ => return self.get_real(vr).map(|_| ()),
+            };
+        }
+        Ok(())
+    }
+
+    fn check_real(&self, vr: u32, v: f64) -> Result<()> {
+        match self.layout.slot(vr) {
+            Some(Slot::Real(i)) => self.check_param(self.layout.reals[i], v),
+            Some(Slot::Input(_)) => Ok(()),
+            Some(Slot::Output(_)) => Err(Error::Fmi(format!(
+                "value reference {vr} is an output and cannot be set"
+            ))),
+            Some(Slot::Int(_)) => Err(Error::Fmi(format!(
+                "value reference {vr} is an Integer variable"
+            ))),
+            None => Err(unknown_vr(vr)),
+        }
+    }
+
+    fn set_real(&mut self, vr: u32, v: f64) -> Result<()> {
+        self.check_real(vr, v)?;
+        match self.layout.slot(vr) {
+            Some(Slot::Input(i)) => {
+                if self.inputs[i].set(v) {
+                    self.input_changed(i);
+                }
+                Ok(())
+            }
+            Some(Slot::Real(i)) => {
+                self.reals[i] = v;
+                self.rebuild()
+            }
+            _ => Err(unknown_vr(vr)),
+        }
+    }
+
+    #[inline]
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let Some(Slot::Input(i)) = self.layout.slot(vr) else {
+                return Err(not_input(vr));
+            };
+            if self.inputs[i].set(v) {
+                self.input_changed(i);
+            }
+        }
+        Ok(())
+    }
+
+    fn get_integer(&self, vr: u32) -> Result<i32> {
+        match self.layout.slot(vr) {
+            Some(Slot::Int(i)) => Ok(self.ints[i]),
+            Some(_) => Err(Error::Fmi(format!(
+                "value reference {vr} is a Real variable"
+            ))),
+            None => Err(unknown_vr(vr)),
+        }
+    }
+
+    fn check_integer(&self, vr: u32, v: i32) -> Result<()> {
+        match self.layout.slot(vr) {
+            Some(Slot::Int(i)) => self.check_param(self.layout.ints[i], v as f64),
+            Some(_) => Err(Error::Fmi(format!(
+                "value reference {vr} is a Real variable"
+            ))),
+            None => Err(unknown_vr(vr)),
+        }
+    }
+
+    fn set_integer(&mut self, vr: u32, v: i32) -> Result<()> {
+        self.check_integer(vr, v)?;
+        if let Some(Slot::Int(i)) = self.layout.slot(vr) {
+            self.ints[i] = v;
+        }
+        self.rebuild()
+    }
+
+    fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
+        let Some(Slot::Input(i)) = self.layout.slot(vr) else {
+            return Err(not_input(vr));
+        };
+        self.inputs[i].set_derivative(order, v)?;
+        // A derivative can change the values too (a contact's speed): everything is stale.
+        self.cache.get_mut().forget();
+        Ok(())
+    }
+
+    fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {
+        check_order(order)?;
+        let Some(Slot::Output(i)) = self.layout.slot(vr) else {
+            return Err(Error::Fmi(format!(
+                "value reference {vr} is not a Real output"
+            )));
+        };
+        self.check_conflict()?;
+        let mut c = self.cache.borrow_mut();
+        if !c.derivatives_valid {
+            self.glue
+                .output_derivatives(&self.ctx(), &mut c.derivatives);
+            c.derivatives_valid = true;
+        }
+        Ok(c.derivatives[i][order as usize - 1])
+    }
+
+    fn do_step(&mut self, h: f64) -> Result<()> {
+        if self.panic_armed {
+            self.panic_armed = false;
+            panic!("test hook: panic injected in do_step");
+        }
+        self.check_conflict()?;
+        let ctx = Ctx {
+            t: self.t,
+            inputs: &self.inputs,
+            params: Params {
+                layout: self.layout,
+                reals: &self.reals,
+                ints: &self.ints,
+            },
+        };
+        self.glue.step(&ctx, h)?;
+        self.glue.advance_inputs(&mut self.inputs, h);
+        self.t += h;
+        self.cache.get_mut().forget();
+        if !self.glue.state_is_finite() {
+            return Err(Error::Solver("the state became non-finite".into()));
+        }
+        Ok(())
+    }
+
+    fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
+        if self.refresh().is_err() {
+            return None;
+        }
+        let c = self.cache.borrow();
+        c.values
+            .iter()
+            .zip(&self.layout.outputs)
+            .find(|(x, _)| !x.is_finite())
+            .map(|(&x, v)| (v.name, x))
+    }
+
+    fn ready(&self) -> Result<()> {
+        self.check_conflict()
+    }
+
+    /// `[t, Real parameters…, inputs (packed)…, state…]` and the Integer parameters.
+    fn snapshot(&self) -> ModelSnapshot {
+        let mut reals = vec![self.t];
+        reals.extend_from_slice(&self.reals);
+        for i in &self.inputs {
+            i.pack(&mut reals);
+        }
+        self.glue.state(&mut reals);
+        ModelSnapshot {
+            reals,
+            ints: self.ints.iter().map(|&i| i as i64).collect(),
+        }
+    }
+
+    fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
+        let bad = |why: &str| Error::Fmi(format!("FMU state does not fit this model: {why}"));
+        let l = self.layout;
+        if s.ints.len() != l.ints.len() {
+            return Err(bad("wrong number of Integer parameters"));
+        }
+        let mut pos = 0;
+        let t = take(&s.reals, &mut pos, 1)?[0];
+        let reals = take(&s.reals, &mut pos, l.reals.len())?.to_vec();
+        let mut ints = Vec::with_capacity(s.ints.len());
+        for (v, &i) in l.ints.iter().zip(&s.ints) {
+            let i = i32::try_from(i).map_err(|_| bad("Integer parameter out of range"))?;
+            self.check_param(v, i as f64)?;
+            ints.push(i);
+        }
+        for (v, &x) in l.reals.iter().zip(&reals) {
+            self.check_param(v, x)?;
+        }
+        let mut inputs = Vec::with_capacity(l.inputs.len());
+        for _ in 0..l.inputs.len() {
+            inputs.push(InputPoly::unpack(take(
+                &s.reals,
+                &mut pos,
+                InputPoly::PACKED,
+            )?)?);
+        }
+        if !t.is_finite() {
+            return Err(bad("non-finite time"));
+        }
+        let mut glue = G::build(&Params {
+            layout: l,
+            reals: &reals,
+            ints: &ints,
+        })?;
+        glue.set_state(&s.reals[pos..])?;
+        *self = TableModel {
+            layout: l,
+            reals,
+            ints,
+            inputs,
+            t,
+            glue,
+            conflict: None,
+            cache: RefCell::new(OutputCache::new(l.outputs.len())),
+            panic_armed: false,
+        };
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        let l = self.layout;
+        if let Ok(fresh) = TableModel::from_layout(l) {
+            *self = fresh;
+        }
+    }
+
+    fn arm_panic(&mut self) {
+        self.panic_armed = true;
+    }
+}

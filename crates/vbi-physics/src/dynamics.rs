@@ -1,0 +1,456 @@
+//! A bridge as a dynamical system under moving contacts: advance over a step, the kinematics seen
+//! by each contact and at midspan with their time derivatives, and the state as one vector.
+//!
+//! [`BridgeDynamics`] is what a Bridge FMU (or any stepper-driven master) needs of the physics;
+//! [`ModalDynamics`] is the modal beam of [`ModalBridge`] advanced by the exact [`ModalStepper`],
+//! [`FeDynamics`] the FE beam in all its eigenmodes advanced by the exact [`FeModalStepper`].
+//! Both have no time-discretisation error beyond round-off for loads that are polynomials of
+//! degree ≤ 3 over a sub-step, which is why a co-simulation study can attribute every error it
+//! sees to the coupling.
+
+use std::cell::{RefCell, RefMut};
+
+use super::bridge::{BridgeParams, ModalBridge};
+use super::contact::{add_leibniz, along, modal_derivatives, modal_load, ContactPath};
+use super::fe_beam::FeOptions;
+use super::fe_modal::{FeModalStepper, FeModes};
+use super::modal_step::ModalStepper;
+use vbi_core::{Error, Result};
+
+/// The physics of a bridge under moving contacts, independent of any co-simulation interface.
+///
+/// `paths[j]` is contact j over the coming step (from its start); a contact off the span sees
+/// w = 0 and loads nothing. The midspan values are [w, ẇ, ẅ] at x = L/2, ẅ with the loads of
+/// `paths` at the step start.
+pub trait BridgeDynamics: Send {
+    /// Number of modal coordinates.
+    fn n_modes(&self) -> usize;
+    /// Deflection and its total time derivative seen by each contact into `contact[j]`
+    /// (`contact.len() == paths.len()`); returns the midspan values.
+    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3];
+    /// The midspan acceleration alone, bit-identical to `values(paths, …)[2]` (after a new
+    /// contact force with unchanged positions, a backend may skip the shapes).
+    fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
+        let mut c = vec![[0.0; 2]; paths.len()];
+        self.values(paths, &mut c)[2]
+    }
+    /// Time derivatives 0..=3 of the deflection seen by each contact into `contact[j]`; returns
+    /// the time derivatives 0..=4 of the midspan deflection (zeroth ones bit-identical to
+    /// [`BridgeDynamics::values`]).
+    fn derivatives(&self, paths: &[ContactPath], contact: &mut [[f64; 4]]) -> [f64; 5];
+    /// Advances the state over [0, h] under the contacts of `paths`; refused, with the state
+    /// unchanged, when the step needs more internal sub-steps than allowed
+    /// ([`MAX_STEP_WORK`](super::sdof::MAX_STEP_WORK)).
+    fn advance(&mut self, h: f64, paths: &[ContactPath]) -> Result<()>;
+    /// Appends the state (all modal coordinates, then their rates) to `out`.
+    fn state(&self, out: &mut Vec<f64>);
+    /// Restores a state of the same length (finite values).
+    fn set_state(&mut self, s: &[f64]) -> Result<()>;
+    /// True when every state value is finite.
+    fn state_is_finite(&self) -> bool;
+}
+
+/// The bridge dynamics for `params`: the modal beam (`elements` = 0, `params.n_modes` sine modes)
+/// or the FE beam of `elements` ≥ 2 elements in all its eigenmodes.
+pub fn bridge_dynamics(params: &BridgeParams, elements: usize) -> Result<AnyDynamics> {
+    Ok(match elements {
+        0 => AnyDynamics::Modal(ModalDynamics::new(params.clone())?),
+        n => AnyDynamics::Fe(FeDynamics::new(params, n)?),
+    })
+}
+
+/// The modal or the FE bridge: one type for an FMU to hold (an enum, so that a call dispatches
+/// once and the backend's code inlines into it).
+pub enum AnyDynamics {
+    Modal(ModalDynamics),
+    Fe(FeDynamics),
+}
+
+/// `$e` with `$d` bound to the backend inside `$self`.
+macro_rules! each {
+    ($self:expr, $d:ident => $e:expr) => {
+        match $self {
+            AnyDynamics::Modal($d) => $e,
+            AnyDynamics::Fe($d) => $e,
+        }
+    };
+}
+
+impl BridgeDynamics for AnyDynamics {
+    #[inline]
+    fn n_modes(&self) -> usize {
+        each!(self, d => d.n_modes())
+    }
+    #[inline]
+    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3] {
+        each!(self, d => d.values(paths, contact))
+    }
+    #[inline]
+    fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
+        each!(self, d => d.midspan_acceleration(paths))
+    }
+    fn derivatives(&self, paths: &[ContactPath], contact: &mut [[f64; 4]]) -> [f64; 5] {
+        each!(self, d => d.derivatives(paths, contact))
+    }
+    #[inline]
+    fn advance(&mut self, h: f64, paths: &[ContactPath]) -> Result<()> {
+        each!(self, d => d.advance(h, paths))
+    }
+    fn state(&self, out: &mut Vec<f64>) {
+        each!(self, d => d.state(out))
+    }
+    fn set_state(&mut self, s: &[f64]) -> Result<()> {
+        each!(self, d => d.set_state(s))
+    }
+    #[inline]
+    fn state_is_finite(&self) -> bool {
+        each!(self, d => d.state_is_finite())
+    }
+}
+
+/// Modal coordinates q and rates q̇ of `n` modes.
+#[derive(Clone, Debug)]
+struct ModalState {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+}
+
+impl ModalState {
+    fn new(n: usize) -> Self {
+        ModalState {
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+        }
+    }
+    fn append(&self, out: &mut Vec<f64>) {
+        out.extend_from_slice(&self.q);
+        out.extend_from_slice(&self.qd);
+    }
+    fn set(&mut self, s: &[f64], what: &str) -> Result<()> {
+        let n = self.q.len();
+        if s.len() != 2 * n || s.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Msg(format!(
+                "{what} state has {} values, expected {} finite ones",
+                s.len(),
+                2 * n
+            )));
+        }
+        self.q.copy_from_slice(&s[..n]);
+        self.qd.copy_from_slice(&s[n..]);
+        Ok(())
+    }
+    #[inline]
+    fn is_finite(&self) -> bool {
+        self.q.iter().all(|v| v.is_finite()) && self.qd.iter().all(|v| v.is_finite())
+    }
+}
+
+/// Time derivatives along the paths of every mode shape at every contact, for the paths whose
+/// bits are `keys` (a new force alone needs no sine or cosine).
+#[derive(Clone, Debug, Default)]
+struct ShapeCache {
+    keys: Vec<Option<[u64; 3]>>,
+    /// p[n K + j]: mode n at contact j (the contacts of one mode side by side).
+    p: Vec<[f64; 4]>,
+}
+
+/// The key of a contact off the span: its shapes are zero wherever it is (no finite path has
+/// these bits).
+const OFF_SPAN: [u64; 3] = [u64::MAX; 3];
+
+/// The constants of one mode in its equation and at midspan.
+#[derive(Clone, Copy, Debug)]
+struct Mode {
+    /// ω_n².
+    w2: f64,
+    /// Damping rate r_n.
+    r: f64,
+    /// φ_n(L/2).
+    phi_mid: f64,
+}
+
+/// Exact modal dynamics: N sine modes advanced by [`ModalStepper`].
+pub struct ModalDynamics {
+    bridge: ModalBridge,
+    stepper: ModalStepper,
+    s: ModalState,
+    modes: Vec<Mode>,
+    shapes: RefCell<ShapeCache>,
+}
+
+impl ModalDynamics {
+    pub fn new(params: BridgeParams) -> Result<Self> {
+        let bridge = ModalBridge::new(params)?;
+        let n = bridge.n_modes();
+        let xm = 0.5 * bridge.params().length;
+        let modes = (0..n)
+            .map(|i| Mode {
+                w2: bridge.omegas()[i].powi(2),
+                r: bridge.damping_rates()[i],
+                phi_mid: bridge.shape_derivatives(i + 1, xm)[0],
+            })
+            .collect();
+        Ok(ModalDynamics {
+            stepper: ModalStepper::new(&bridge),
+            s: ModalState::new(n),
+            bridge,
+            modes,
+            shapes: RefCell::new(ShapeCache::default()),
+        })
+    }
+
+    pub fn bridge(&self) -> &ModalBridge {
+        &self.bridge
+    }
+
+    /// The shapes along every path (recomputed only for paths that differ from the last ones).
+    #[inline]
+    fn shapes_along(&self, paths: &[ContactPath]) -> RefMut<'_, ShapeCache> {
+        let mut c = self.shapes.borrow_mut();
+        if c.keys.len() != paths.len() {
+            c.keys = vec![None; paths.len()];
+            c.p = vec![[0.0; 4]; paths.len() * self.bridge.n_modes()];
+        }
+        for (j, path) in paths.iter().enumerate() {
+            let key = if self.bridge.on_span(path.x[0]) {
+                path.x.map(f64::to_bits)
+            } else {
+                OFF_SPAN
+            };
+            if c.keys[j] != Some(key) {
+                self.fill_shapes(&mut c, j, path, key);
+            }
+        }
+        c
+    }
+
+    /// The shapes of every mode along `path` as contact `j` of the cache.
+    #[inline(never)]
+    fn fill_shapes(&self, c: &mut ShapeCache, j: usize, path: &ContactPath, key: [u64; 3]) {
+        let k = c.keys.len();
+        for (n, p) in c.p[j..].iter_mut().step_by(k).enumerate() {
+            *p = along(self.bridge.shape_derivatives(n + 1, path.x[0]), &path.x);
+        }
+        c.keys[j] = Some(key);
+    }
+
+    /// q̈_n of mode index `n` under the forces of `paths`, with `p` the shapes of mode n at
+    /// the contacts.
+    #[inline(always)]
+    fn modal_acceleration(
+        &self,
+        m: &Mode,
+        q: (f64, f64),
+        paths: &[ContactPath],
+        p: &[[f64; 4]],
+    ) -> f64 {
+        let lf = self.bridge.load_factor();
+        let mut g = 0.0;
+        for (path, pj) in paths.iter().zip(p) {
+            g += lf * path.f[0] * pj[0];
+        }
+        g - m.r * q.1 - m.w2 * q.0
+    }
+}
+
+impl BridgeDynamics for ModalDynamics {
+    fn n_modes(&self) -> usize {
+        self.bridge.n_modes()
+    }
+
+    #[inline]
+    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3] {
+        let c = self.shapes_along(paths);
+        let k = paths.len();
+        let mut mid = [0.0; 3];
+        let state = self.s.q.iter().zip(&self.s.qd);
+        for ((m, (&q0, &q1)), p) in self.modes.iter().zip(state).zip(c.p.chunks_exact(k)) {
+            let q2 = self.modal_acceleration(m, (q0, q1), paths, p);
+            mid[0] += q0 * m.phi_mid;
+            mid[1] += q1 * m.phi_mid;
+            mid[2] += q2 * m.phi_mid;
+        }
+        for (j, (o, path)) in contact.iter_mut().zip(paths).enumerate() {
+            let (mut w, mut v) = (0.0, 0.0);
+            if self.bridge.on_span(path.x[0]) {
+                let state = self.s.q.iter().zip(&self.s.qd);
+                for ((&q0, &q1), p) in state.zip(c.p[j..].iter().step_by(k)) {
+                    w += q0 * p[0];
+                    v += q1 * p[0];
+                    v += q0 * p[1];
+                }
+            }
+            *o = [w, v];
+        }
+        mid
+    }
+
+    #[inline]
+    fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
+        let c = self.shapes_along(paths);
+        let k = paths.len();
+        let mut a = 0.0;
+        let state = self.s.q.iter().zip(&self.s.qd);
+        for ((m, (&q0, &q1)), p) in self.modes.iter().zip(state).zip(c.p.chunks_exact(k)) {
+            a += self.modal_acceleration(m, (q0, q1), paths, p) * m.phi_mid;
+        }
+        a
+    }
+
+    fn derivatives(&self, paths: &[ContactPath], contact: &mut [[f64; 4]]) -> [f64; 5] {
+        let c = self.shapes_along(paths);
+        let k = paths.len();
+        let lf = self.bridge.load_factor();
+        contact.fill([0.0; 4]);
+        let mut mid = [0.0; 5];
+        for n in 0..self.bridge.n_modes() {
+            let p = &c.p[n * k..(n + 1) * k];
+            let mut g = [0.0; 3];
+            for (path, pj) in paths.iter().zip(p) {
+                let gj = modal_load(lf, &path.f, pj);
+                for (a, b) in g.iter_mut().zip(gj) {
+                    *a += b;
+                }
+            }
+            let m = &self.modes[n];
+            let q = modal_derivatives(self.s.q[n], self.s.qd[n], m.r, m.w2, g);
+            for ((o, pj), path) in contact.iter_mut().zip(p).zip(paths) {
+                if self.bridge.on_span(path.x[0]) {
+                    add_leibniz(o, &q, pj);
+                }
+            }
+            for (o, qk) in mid.iter_mut().zip(q) {
+                *o += qk * m.phi_mid;
+            }
+        }
+        mid
+    }
+
+    #[inline]
+    fn advance(&mut self, h: f64, paths: &[ContactPath]) -> Result<()> {
+        self.stepper
+            .advance_paths(&self.bridge, &mut self.s.q, &mut self.s.qd, h, paths)
+    }
+
+    fn state(&self, out: &mut Vec<f64>) {
+        self.s.append(out)
+    }
+
+    fn set_state(&mut self, s: &[f64]) -> Result<()> {
+        self.s.set(s, "bridge")
+    }
+
+    #[inline]
+    fn state_is_finite(&self) -> bool {
+        self.s.is_finite()
+    }
+}
+
+/// FE dynamics: the Hermite-element beam in all of its eigenmodes, advanced exactly.
+///
+/// With C = α M + β K the FE modes are uncoupled, so each is an exact damped SDOF step under the
+/// sampled contact loads: the internal error is at round-off level and independent of the step,
+/// whereas Newmark's O(h²) error (≈ 1e-4 of the peak at the seed's 2 ms) would be of the same
+/// order as the co-simulation coupling errors being studied.
+pub struct FeDynamics {
+    modes: FeModes,
+    stepper: FeModalStepper,
+    s: ModalState,
+    /// Every mode shape at midspan.
+    mid: Vec<f64>,
+}
+
+impl FeDynamics {
+    /// `params.n_modes` is ignored; all 2 N modes of the `elements`-element beam are kept.
+    pub fn new(params: &BridgeParams, elements: usize) -> Result<Self> {
+        let modes = FeModes::new(
+            params,
+            &FeOptions {
+                elements,
+                ..Default::default()
+            },
+        )?;
+        let n = modes.n_modes();
+        let mut mid = vec![0.0; n];
+        modes.values(0.5 * params.length, &mut mid);
+        Ok(FeDynamics {
+            stepper: FeModalStepper::new(&modes),
+            s: ModalState::new(n),
+            modes,
+            mid,
+        })
+    }
+
+    pub fn modes(&self) -> &FeModes {
+        &self.modes
+    }
+
+    /// Time derivatives 0..=3 of every φ_n(x(t)) along the path.
+    fn shapes_along(&self, x: &[f64; 3]) -> Vec<[f64; 4]> {
+        let mut s = vec![[0.0; 4]; self.modes.n_modes()];
+        self.modes.shapes(x[0], &mut s);
+        for p in s.iter_mut() {
+            *p = along(*p, x);
+        }
+        s
+    }
+}
+
+impl BridgeDynamics for FeDynamics {
+    fn n_modes(&self) -> usize {
+        self.modes.n_modes()
+    }
+
+    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3] {
+        let mut d = vec![[0.0; 4]; paths.len()];
+        let mid = self.derivatives(paths, &mut d);
+        for (c, dj) in contact.iter_mut().zip(&d) {
+            *c = [dj[0], dj[1]];
+        }
+        [mid[0], mid[1], mid[2]]
+    }
+
+    fn derivatives(&self, paths: &[ContactPath], contact: &mut [[f64; 4]]) -> [f64; 5] {
+        let shapes: Vec<Vec<[f64; 4]>> = paths.iter().map(|p| self.shapes_along(&p.x)).collect();
+        contact.fill([0.0; 4]);
+        let mut mid = [0.0; 5];
+        for n in 0..self.modes.n_modes() {
+            let mut g = [0.0; 3];
+            for (path, s) in paths.iter().zip(&shapes) {
+                let gj = modal_load(1.0, &path.f, &s[n]);
+                for (a, b) in g.iter_mut().zip(gj) {
+                    *a += b;
+                }
+            }
+            let w2 = self.modes.omegas()[n].powi(2);
+            let r = self.modes.damping_rates()[n];
+            let q = modal_derivatives(self.s.q[n], self.s.qd[n], r, w2, g);
+            for ((o, s), path) in contact.iter_mut().zip(&shapes).zip(paths) {
+                if self.modes.beam().on_span(path.x[0]) {
+                    add_leibniz(o, &q, &s[n]);
+                }
+            }
+            for (o, qk) in mid.iter_mut().zip(q) {
+                *o += qk * self.mid[n];
+            }
+        }
+        mid
+    }
+
+    fn advance(&mut self, h: f64, paths: &[ContactPath]) -> Result<()> {
+        self.stepper
+            .advance_paths(&self.modes, &mut self.s.q, &mut self.s.qd, h, paths)
+    }
+
+    fn state(&self, out: &mut Vec<f64>) {
+        self.s.append(out)
+    }
+
+    fn set_state(&mut self, s: &[f64]) -> Result<()> {
+        self.s.set(s, "FE bridge")
+    }
+
+    fn state_is_finite(&self) -> bool {
+        self.s.is_finite()
+    }
+}
