@@ -33,6 +33,9 @@ enum Slot {
 /// No slot (a value reference that is not in the table).
 const NO_SLOT: u32 = u32::MAX;
 const INDEX_BITS: u32 = (1 << 30) - 1;
+/// The kind bits of [`Slot::Output`]: `packed ^ OUTPUT_BITS` is the index of an output and
+/// at least 2^30 for any other slot.
+const OUTPUT_BITS: u32 = 3 << 30;
 
 impl Slot {
     /// Packed into a `u32`: the kind in the two top bits, the index below.
@@ -174,7 +177,13 @@ impl Layout {
 
     #[inline]
     fn slot(&self, vr: u32) -> Option<Slot> {
-        Slot::unpack(self.slots.get(vr as usize).copied().unwrap_or(NO_SLOT))
+        Slot::unpack(self.packed_slot(vr))
+    }
+
+    /// [`Slot::pack`] of `vr` ([`NO_SLOT`] for none).
+    #[inline]
+    fn packed_slot(&self, vr: u32) -> u32 {
+        self.slots.get(vr as usize).copied().unwrap_or(NO_SLOT)
     }
 }
 
@@ -465,11 +474,11 @@ impl<G: Glue> Model for TableModel<G> {
             *stale = Mask::NONE;
         }
         for (o, &vr) in out.iter_mut().zip(vrs) {
-            *o = match self.layout.slot(vr) {
-                Some(Slot::Output(i)) => c.values[i],
-                Some(Slot::Real(i)) => self.reals[i],
-                Some(Slot::Input(i)) => self.inputs[i].value,
-                _ => return self.get_real(vr).map(|_| ()),
+            // Outputs, the common read, first.
+            let s = self.layout.packed_slot(vr);
+            *o = match c.values.get((s ^ OUTPUT_BITS) as usize) {
+                Some(&v) => v,
+                None => self.get_real(vr)?,
             };
         }
         Ok(())

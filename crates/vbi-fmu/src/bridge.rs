@@ -245,7 +245,6 @@ pub struct BridgeGlue {
 /// The contact paths of the coming step and the kinematics at each contact.
 struct Scratch {
     paths: Vec<ContactPath>,
-    values: Vec<[f64; 2]>,
     derivatives: Vec<[f64; 4]>,
     /// `midspan.a` alone (stale after a new contact force alone).
     acc_only: Mask,
@@ -253,7 +252,7 @@ struct Scratch {
 
 impl Scratch {
     /// The paths from the inputs `[F, x, vx]` of each contact.
-    #[inline]
+    #[inline(always)]
     fn fill_paths(&mut self, inputs: &[InputPoly]) {
         for (p, i) in self.paths.iter_mut().zip(inputs.chunks_exact(3)) {
             *p = path_of(i);
@@ -274,7 +273,7 @@ impl BridgeGlue {
 
 /// The path of the contact whose inputs are `[F, x, vx]`: x follows its own derivatives when
 /// set, else ẋ = vx (and ẍ = its derivative).
-#[inline]
+#[inline(always)]
 fn path_of(i: &[InputPoly]) -> ContactPath {
     let (f, x, vx) = (&i[0], &i[1], &i[2]);
     let xs = if x.d1.is_some() || x.d2.is_some() {
@@ -296,7 +295,6 @@ impl Glue for BridgeGlue {
             dynamics: bridge_dynamics(&bridge_params(p)?, elements)?,
             scratch: RefCell::new(Scratch {
                 paths: vec![ContactPath::default(); n],
-                values: vec![[0.0; 2]; n],
                 derivatives: vec![[0.0; 4]; n],
                 acc_only: Mask::one(2 * n + 1),
             }),
@@ -321,24 +319,16 @@ impl Glue for BridgeGlue {
         let mut s = self.scratch.borrow_mut();
         s.fill_paths(c.inputs);
         let Scratch {
-            paths,
-            values,
-            acc_only,
-            ..
+            paths, acc_only, ..
         } = &mut *s;
         let n = paths.len();
         if stale == acc_only {
             out[2 * n + 1] = self.dynamics.midspan_acceleration(paths);
             return;
         }
-        let mid = self.dynamics.values(paths, values);
-        for (o, v) in out.chunks_exact_mut(2).zip(values.iter()) {
-            o[0] = v[0];
-            o[1] = v[1];
-        }
-        out[2 * n] = mid[0];
-        out[2 * n + 1] = mid[2];
-        out[2 * n + 2] = mid[1];
+        let (contacts, midspan) = out.split_at_mut(2 * n);
+        let mid = self.dynamics.values(paths, contacts);
+        midspan.copy_from_slice(&[mid[0], mid[2], mid[1]]);
     }
 
     fn output_derivatives(&self, c: &Ctx, out: &mut [[f64; 2]]) {
@@ -366,6 +356,7 @@ impl Glue for BridgeGlue {
 
     /// A contact without derivatives of its position moves at its speed within the step (along
     /// the path of the step just taken).
+    #[inline]
     fn advance_inputs(&mut self, inputs: &mut [InputPoly], h: f64) {
         let s = self.scratch.get_mut();
         for (i, path) in inputs.chunks_exact_mut(3).zip(&s.paths) {
@@ -461,13 +452,13 @@ mod tests {
                 let paths = BridgeGlue::paths(b.inputs());
                 let (dyn_, paths) = (b.glue().dynamics(), &paths[..]);
                 let mut d = [[0.0; 4]];
-                let mut v = [[0.0; 2]];
+                let mut v = [0.0; 2];
                 let md = dyn_.derivatives(paths, &mut d);
                 let mv = dyn_.values(paths, &mut v);
                 let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&v[0]), bits(&d[0][..2]));
+                assert_eq!(bits(&v), bits(&d[0][..2]));
                 assert_eq!(bits(&mv), bits(&md[..3]));
-                let want = [v[0][0], v[0][1], mv[0], mv[2], mv[1]];
+                let want = [v[0], v[1], mv[0], mv[2], mv[1]];
                 assert_eq!(bits(&outputs(&b)), bits(&want));
                 // A new force alone: midspan.a from the partial update equals a fresh read.
                 let w_before = b.get_real(VR_MID_W).unwrap();

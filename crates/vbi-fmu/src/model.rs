@@ -68,10 +68,13 @@ impl InputPoly {
         self.value + self.d1_or0() * tau + 0.5 * self.d2_or0() * tau * tau
     }
     /// Moves the expansion point to the end of a step of length `h`.
+    #[inline]
     pub fn advance(&mut self, h: f64) {
-        self.value = self.at(h);
-        if let Some(d1) = self.d1 {
-            self.d1 = Some(d1 + self.d2_or0() * h);
+        if self.d1.is_some() || self.d2.is_some() {
+            self.value = self.at(h);
+            if let Some(d1) = self.d1 {
+                self.d1 = Some(d1 + self.d2_or0() * h);
+            }
         }
         self.fresh = false;
     }

@@ -25,13 +25,13 @@ use vbi_core::{Error, Result};
 pub trait BridgeDynamics: Send {
     /// Number of modal coordinates.
     fn n_modes(&self) -> usize;
-    /// Deflection and its total time derivative seen by each contact into `contact[j]`
-    /// (`contact.len() == paths.len()`); returns the midspan values.
-    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3];
+    /// Deflection and its total time derivative seen by contact j into `contact[2j]` and
+    /// `contact[2j + 1]` (`contact.len() == 2 * paths.len()`); returns the midspan values.
+    fn values(&self, paths: &[ContactPath], contact: &mut [f64]) -> [f64; 3];
     /// The midspan acceleration alone, bit-identical to `values(paths, …)[2]` (after a new
     /// contact force with unchanged positions, a backend may skip the shapes).
     fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
-        let mut c = vec![[0.0; 2]; paths.len()];
+        let mut c = vec![0.0; 2 * paths.len()];
         self.values(paths, &mut c)[2]
     }
     /// Time derivatives 0..=3 of the deflection seen by each contact into `contact[j]`; returns
@@ -82,7 +82,7 @@ impl BridgeDynamics for AnyDynamics {
         each!(self, d => d.n_modes())
     }
     #[inline]
-    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3] {
+    fn values(&self, paths: &[ContactPath], contact: &mut [f64]) -> [f64; 3] {
         each!(self, d => d.values(paths, contact))
     }
     #[inline]
@@ -204,12 +204,11 @@ impl ModalDynamics {
     }
 
     /// The shapes along every path (recomputed only for paths that differ from the last ones).
-    #[inline]
+    #[inline(always)]
     fn shapes_along(&self, paths: &[ContactPath]) -> RefMut<'_, ShapeCache> {
         let mut c = self.shapes.borrow_mut();
         if c.keys.len() != paths.len() {
-            c.keys = vec![None; paths.len()];
-            c.p = vec![[0.0; 4]; paths.len() * self.bridge.n_modes()];
+            self.resize_shapes(&mut c, paths.len());
         }
         for (j, path) in paths.iter().enumerate() {
             let key = if self.bridge.on_span(path.x[0]) {
@@ -222,6 +221,13 @@ impl ModalDynamics {
             }
         }
         c
+    }
+
+    /// A cache for `k` contacts, all to be computed.
+    #[cold]
+    fn resize_shapes(&self, c: &mut ShapeCache, k: usize) {
+        c.keys = vec![None; k];
+        c.p = vec![[0.0; 4]; k * self.bridge.n_modes()];
     }
 
     /// The shapes of every mode along `path` as contact `j` of the cache.
@@ -259,28 +265,29 @@ impl BridgeDynamics for ModalDynamics {
     }
 
     #[inline]
-    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3] {
+    fn values(&self, paths: &[ContactPath], contact: &mut [f64]) -> [f64; 3] {
         let c = self.shapes_along(paths);
         let k = paths.len();
+        let (q, qd) = (&self.s.q[..], &self.s.qd[..]);
         let mut mid = [0.0; 3];
-        let state = self.s.q.iter().zip(&self.s.qd);
-        for ((m, (&q0, &q1)), p) in self.modes.iter().zip(state).zip(c.p.chunks_exact(k)) {
-            let q2 = self.modal_acceleration(m, (q0, q1), paths, p);
-            mid[0] += q0 * m.phi_mid;
-            mid[1] += q1 * m.phi_mid;
+        for (n, m) in self.modes.iter().enumerate() {
+            let q2 = self.modal_acceleration(m, (q[n], qd[n]), paths, &c.p[n * k..n * k + k]);
+            mid[0] += q[n] * m.phi_mid;
+            mid[1] += qd[n] * m.phi_mid;
             mid[2] += q2 * m.phi_mid;
         }
-        for (j, (o, path)) in contact.iter_mut().zip(paths).enumerate() {
+        for (j, path) in paths.iter().enumerate() {
             let (mut w, mut v) = (0.0, 0.0);
             if self.bridge.on_span(path.x[0]) {
-                let state = self.s.q.iter().zip(&self.s.qd);
-                for ((&q0, &q1), p) in state.zip(c.p[j..].iter().step_by(k)) {
-                    w += q0 * p[0];
-                    v += q1 * p[0];
-                    v += q0 * p[1];
+                for n in 0..q.len() {
+                    let p = &c.p[n * k + j];
+                    w += q[n] * p[0];
+                    v += qd[n] * p[0];
+                    v += q[n] * p[1];
                 }
             }
-            *o = [w, v];
+            contact[2 * j] = w;
+            contact[2 * j + 1] = v;
         }
         mid
     }
@@ -289,10 +296,11 @@ impl BridgeDynamics for ModalDynamics {
     fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
         let c = self.shapes_along(paths);
         let k = paths.len();
+        let (q, qd) = (&self.s.q[..], &self.s.qd[..]);
         let mut a = 0.0;
-        let state = self.s.q.iter().zip(&self.s.qd);
-        for ((m, (&q0, &q1)), p) in self.modes.iter().zip(state).zip(c.p.chunks_exact(k)) {
-            a += self.modal_acceleration(m, (q0, q1), paths, p) * m.phi_mid;
+        for (n, m) in self.modes.iter().enumerate() {
+            a += self.modal_acceleration(m, (q[n], qd[n]), paths, &c.p[n * k..n * k + k])
+                * m.phi_mid;
         }
         a
     }
@@ -401,11 +409,11 @@ impl BridgeDynamics for FeDynamics {
         self.modes.n_modes()
     }
 
-    fn values(&self, paths: &[ContactPath], contact: &mut [[f64; 2]]) -> [f64; 3] {
+    fn values(&self, paths: &[ContactPath], contact: &mut [f64]) -> [f64; 3] {
         let mut d = vec![[0.0; 4]; paths.len()];
         let mid = self.derivatives(paths, &mut d);
-        for (c, dj) in contact.iter_mut().zip(&d) {
-            *c = [dj[0], dj[1]];
+        for (c, dj) in contact.chunks_exact_mut(2).zip(&d) {
+            c.copy_from_slice(&dj[..2]);
         }
         [mid[0], mid[1], mid[2]]
     }

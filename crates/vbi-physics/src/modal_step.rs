@@ -7,7 +7,7 @@
 
 use super::bridge::{ModalBridge, PointLoad};
 use super::contact::{find_crossing, ContactPath};
-use super::sdof::{bounded_substeps, StepperCache, GAUSS4_NODES, NODES};
+use super::sdof::{bounded_substeps, StepperCache, GAUSS4_NODES, NODES, SUBSTEP_SLACK};
 use vbi_core::Result;
 
 /// The contacts that load a bridge over one step.
@@ -231,6 +231,10 @@ impl ModalStepper {
     fn plan<L: Loads + ?Sized>(bridge: &ModalBridge, h: f64, loads: &mut L) -> Result<usize> {
         let (vmax, fastest) = fastest(loads, h);
         let hmax = Self::max_substep(bridge, vmax);
+        if h > 0.0 && h <= hmax * (1.0 + SUBSTEP_SLACK) {
+            // One sub-step (at most MAX_MODES × 64 updates): nothing to bound.
+            return Ok(1);
+        }
         let work = bridge.n_modes() * loads.count().max(1);
         bounded_substeps(h, hmax, work, || {
             format!(

@@ -274,8 +274,12 @@ impl Stepper {
 #[derive(Clone, Debug)]
 pub struct StepperCache {
     osc: Vec<Oscillator>,
-    /// (bits of h, one stepper per oscillator), most recently used last.
-    entries: Vec<(u64, Vec<Stepper>)>,
+    /// (bits of h, time of last use, one stepper per oscillator).
+    entries: Vec<(u64, u64, Vec<Stepper>)>,
+    /// Index of the entry used last.
+    last: usize,
+    /// Use counter (the time of [`StepperCache::entries`]).
+    clock: u64,
 }
 
 impl StepperCache {
@@ -286,6 +290,8 @@ impl StepperCache {
         StepperCache {
             osc,
             entries: Vec::new(),
+            last: 0,
+            clock: 0,
         }
     }
 
@@ -298,30 +304,34 @@ impl StepperCache {
     #[inline]
     pub fn get(&mut self, h: f64) -> &[Stepper] {
         let key = h.to_bits();
-        // The common case: the same step length as last time.
-        if self.entries.last().is_some_and(|(k, _)| *k == key) {
-            return &self.entries[self.entries.len() - 1].1;
+        // The common cases: the same step length as last time, or another cached one (the
+        // lengths of a regular grid differ by a few ulps from step to step).
+        if self.entries.get(self.last).is_some_and(|e| e.0 == key) {
+            return &self.entries[self.last].2;
         }
-        self.get_slow(key, h)
+        let i = match self.entries.iter().position(|e| e.0 == key) {
+            Some(i) => i,
+            None => self.build(key, h),
+        };
+        self.clock += 1;
+        self.entries[i].1 = self.clock;
+        self.last = i;
+        &self.entries[i].2
     }
 
+    /// A new step length, in place of the least recently used one when the cache is full;
+    /// returns its index.
     #[inline(never)]
-    fn get_slow(&mut self, key: u64, h: f64) -> &[Stepper] {
-        match self.entries.iter().rposition(|(k, _)| *k == key) {
-            Some(i) if i + 1 == self.entries.len() => {}
-            Some(i) => {
-                let e = self.entries.remove(i);
-                self.entries.push(e);
-            }
-            None => {
-                if self.entries.len() >= Self::CAPACITY {
-                    self.entries.remove(0);
-                }
-                self.entries
-                    .push((key, self.osc.iter().map(|o| o.stepper(h)).collect()));
-            }
+    fn build(&mut self, key: u64, h: f64) -> usize {
+        let steppers = self.osc.iter().map(|o| o.stepper(h)).collect();
+        if self.entries.len() < Self::CAPACITY {
+            self.entries.push((key, 0, steppers));
+            return self.entries.len() - 1;
         }
-        &self.entries[self.entries.len() - 1].1
+        let oldest = self.entries.iter().enumerate().min_by_key(|(_, e)| e.1);
+        let i = oldest.map_or(0, |(i, _)| i);
+        self.entries[i] = (key, 0, steppers);
+        i
     }
 }
 
