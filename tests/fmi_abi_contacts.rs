@@ -65,6 +65,10 @@ fn a_four_contact_bridge_matches_frybas_closed_form_summed_over_the_axles() {
         err = err.max((wi - exact).abs());
     }
     assert!(peak > 0.02, "{peak}");
+    eprintln!(
+        "4-contact Bridge FMU: error {:.2e} of the peak {peak:.4e} m",
+        err / peak
+    );
     assert!(err <= 1e-8 * peak, "error {err:e} of the peak {peak:e}");
     // Each contact sees its own deflection; the ones still off the span see none.
     let t = f.time();

@@ -525,6 +525,60 @@ mod tests {
     }
 
     #[test]
+    fn several_sprung_masses_are_solved_as_the_dense_effective_system() {
+        // Three vehicles (one entering, one on a node, one leaving) and a moving force: the
+        // Woodbury update of the banded factor against a dense LU of a M + b C + c K.
+        let beam = FeBeam::new(
+            &BridgeParams::default(),
+            &FeOptions {
+                elements: 6,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let v = VehicleParams::default();
+        let soft = VehicleParams {
+            stiffness: 0.4 * v.stiffness,
+            ..v.clone()
+        };
+        let mut contacts =
+            crate::coupled::vehicle_contacts(&[(0.0, v.clone()), (10.0, soft), (25.0, v)], 9.81);
+        contacts.insert(
+            1,
+            Contact {
+                offset: 4.0,
+                load: LoadModel::Force { p: 1e5 },
+            },
+        );
+        let motion = Motion {
+            speed: 160.0 / 3.6,
+            x0: 0.0,
+        };
+        let mut sys = FeCoupledSystem::with_contacts(beam, motion, contacts).unwrap();
+        let n = sys.n_dof();
+        assert_eq!(n, sys.beam.n_dof() + 3);
+        for x in [2.0, 15.0, 27.0, 35.0, 56.0] {
+            let t = x / sys.motion.speed;
+            for (a, b, c) in [(1.0, 0.0, 0.0), (1e6, 1e3, 1.0)] {
+                let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() * 1e4).collect();
+                let mut x_w = vec![0.0; n];
+                sys.solve_combination(t, a, b, c, &rhs, &mut x_w).unwrap();
+                let x_lu = dense(&sys, t, a, b, c)
+                    .lu()
+                    .solve(&DVector::from_column_slice(&rhs))
+                    .unwrap();
+                let scale = x_lu.amax();
+                for i in 0..n {
+                    assert!(
+                        (x_w[i] - x_lu[i]).abs() < 1e-9 * scale,
+                        "x {x} ({a},{b},{c}) dof {i}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn coupling_is_non_symmetric_and_first_order_form_agrees() {
         let mut sys = system(false, 6);
         let n = sys.n_dof();
