@@ -4,14 +4,15 @@
 //! state machine, variable tables, modelDescription generation and the FMU models over
 //! `vbi-physics`. Built as the cdylib `libvbi_fmu.so` that every FMU of vbi-cosim carries.
 //!
-//! One library serves the three models: `fmi2Instantiate` picks the Bridge, the Vehicle or the
-//! MovingForce by `fmuGUID` ([`BRIDGE_GUID`], [`VEHICLE_GUID`], [`MOVING_FORCE_GUID`]) and refuses
-//! any other GUID. Layers, from C inward:
+//! One library serves the three models: `fmi2Instantiate` picks the Bridge (one GUID per contact
+//! count, [`instance::bridge_guid`]), the Vehicle or the MovingForce by `fmuGUID` ([`BRIDGE_GUID`],
+//! [`VEHICLE_GUID`], [`MOVING_FORCE_GUID`]) and refuses any other GUID. Layers, from C inward:
 //! - [`export`]: pointers → slices, panic boundary, `Result` → `fmi2Status`.
 //! - [`instance::Instance`]: state machine ([`state_machine`]), variable checks against the table
 //!   ([`variables`]), logging through the importer's callback, FMU states ([`fmustate`]).
-//! - [`model::Model`]: the three adapters [`bridge`], [`vehicle`], [`moving_force`] over
-//!   [`vbi_physics`], which knows nothing of FMI.
+//! - [`model::Model`], implemented once by [`adapter::TableModel`] from a variable table and a
+//!   [`adapter::Glue`]: the models [`bridge`], [`vehicle`], [`moving_force`] are each a table plus
+//!   glue over [`vbi_physics`], which knows nothing of FMI.
 //! - [`xml`]: modelDescription.xml generated from the tables.
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.

@@ -42,8 +42,8 @@ impl ContactPath {
     }
 }
 
-/// Time derivatives 0..=3 of φ(x(t)) along a path x with ẋ = x[1], ẍ = x[2] and x⃛ = 0, from the
-/// x-derivatives 0..=3 of φ at x[0] (chain rule).
+/// Time derivatives 0..=3 of φ(x(t)) along a path x with ẋ = `x[1]`, ẍ = `x[2]` and x⃛ = 0, from the
+/// x-derivatives 0..=3 of φ at `x[0]` (chain rule).
 #[inline]
 pub fn along(p: [f64; 4], x: &[f64; 3]) -> [f64; 4] {
     let (v, a) = (x[1], x[2]);

@@ -4,10 +4,14 @@
 //! sprung-mass vehicle, the moving force, a finite-element beam alternative, their monolithic
 //! coupling (the seed's eq. 6 generalised to N modes) and closed-form references.
 //!
-//! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`];
-//! [`VehicleParams`] and [`VehicleStepper`]; [`MovingForce`] and [`Motion`]; the FE beam
-//! [`FeBeam`] and its eigenmode form [`FeModes`]; the monolithic problems [`CoupledSystem`] and
-//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges).
+//! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`] under
+//! any number of moving contacts ([`ContactPath`]); [`VehicleParams`] and [`VehicleStepper`];
+//! [`MovingForce`] and [`Motion`]; the FE beam [`FeBeam`] and its eigenmode form [`FeModes`];
+//! [`BridgeDynamics`] ([`ModalDynamics`], [`FeDynamics`] as [`AnyDynamics`]), the bridge as a
+//! stepped dynamical system for an FMU; the monolithic problems [`CoupledSystem`] and
+//! [`FeCoupledSystem`] with a list of contacts ([`coupled::Contact`]: moving forces and sprung
+//! masses, contact j at x0 + v t − d_j), solved by `vbi-solvers`, which knows nothing of bridges.
+//! Every sub-step loop is bounded before it starts ([`sdof::bounded_substeps`]).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
