@@ -220,3 +220,22 @@ fn a_vehicle_of_tiny_mass_or_huge_stiffness_is_refused_at_the_next_step() {
         refused(&v, 1e-3, &["sub-steps", name, "rad/s"]);
     }
 }
+
+#[test]
+fn an_fe_bridge_damped_by_zeta_steps_at_once_and_stays_finite() {
+    // zeta on the FE beam is Rayleigh damping: its highest modes are damped hundreds of times
+    // critically. Their exact step is in closed form (it took quadrature with 2e5 panels a mode,
+    // 20 s for a 1 ms step of 200 elements, and overflowed to NaN).
+    let f = Fmu::new(bridge_guid(1));
+    assert_eq!(f.setup(0.0, None), OK);
+    assert_eq!(f.enter(), OK);
+    assert_eq!(f.set_integer(&[b::VR_N_ELEMENTS], &[300]), OK);
+    assert_eq!(f.set_real(&[b::VR_C, b::VR_ZETA], &[0.0, 0.02]), OK);
+    assert_eq!(f.exit(), OK, "{:?}", f.errors());
+    assert_eq!(f.set_real(&[b::VR_F, b::VR_X, b::VR_VX], &[P, 0.0, V]), OK);
+    for _ in 0..300 {
+        assert_eq!(f.step(f.time(), 1e-3), OK, "{:?}", f.errors());
+    }
+    let w = f.real(b::VR_MID_W);
+    assert!(w > 1e-3 && w < 1e-2, "{w}");
+}

@@ -68,8 +68,12 @@ impl Oscillator {
             let w = d.sqrt();
             ((w * t).sin() / w, (w * t).cos())
         } else {
+            // Over-damped: from the two decaying exponentials e^{λ1 t}, e^{λ2 t} (λ1 = −a + w
+            // without cancellation), so that a large w t does not overflow sinh and cosh.
             let w = (-d).sqrt();
-            ((w * t).sinh() / w, (w * t).cosh())
+            let (l1, l2) = (-self.omega0_sq / (self.a + w), -(self.a + w));
+            let (e1, e2) = ((l1 * t).exp(), (l2 * t).exp());
+            return ((e1 - e2) / (2.0 * w), (l1 * e1 - l2 * e2) / (2.0 * w));
         };
         (e * s, e * (c - self.a * s))
     }
@@ -89,7 +93,35 @@ impl Oscillator {
         if d > 0.0 && d.sqrt() * h >= CLOSED_FORM_PHASE {
             return self.stepper_closed_form(h, d.sqrt());
         }
+        // Heavily over-damped (the high modes of an FE beam under Rayleigh damping): the two real
+        // decay rates in closed form, where quadrature would need thousands of panels.
+        if d < 0.0 && 2.0 * self.a * h > OVERDAMPED_PANELS {
+            let w = (-d).sqrt();
+            if w >= 0.25 * self.a {
+                return self.stepper_overdamped(h, w);
+            }
+        }
         self.stepper_quadrature(h)
+    }
+
+    /// The weights of an over-damped oscillator in closed form: g(t) = (e^{λ1 t} − e^{λ2 t})/(2w)
+    /// with λ1,2 = −a ± w, and ∫_0^h e^{λ(h−s)} (s/h)^k ds = h F_k(λh) ([`exp_moments`]).
+    fn stepper_overdamped(&self, h: f64, w: f64) -> Stepper {
+        let phi = self.free(h);
+        let (l1, l2) = (-self.omega0_sq / (self.a + w), -(self.a + w));
+        let (f1, f2) = (exp_moments(l1 * h), exp_moments(l2 * h));
+        let mut wx = [0.0; NODES];
+        let mut wv = [0.0; NODES];
+        for i in 0..NODES {
+            let c = lagrange_monomials(i);
+            for k in 0..NODES {
+                wx[i] += c[k] * (f1[k] - f2[k]);
+                wv[i] += c[k] * (l1 * f1[k] - l2 * f2[k]);
+            }
+            wx[i] *= h / (2.0 * w);
+            wv[i] *= h / (2.0 * w);
+        }
+        Stepper { h, phi, wx, wv }
     }
 
     /// The weights in closed form: with λ = −a + iω_d, g(t) = Im(e^{λt})/ω_d, and
@@ -148,6 +180,37 @@ impl Oscillator {
 
 /// ω_d h from which [`Oscillator::stepper`] uses the closed-form weights.
 const CLOSED_FORM_PHASE: f64 = 4.0;
+
+/// Quadrature panels (2 a h) beyond which an over-damped oscillator takes the closed-form weights.
+const OVERDAMPED_PANELS: f64 = 64.0;
+
+/// F_k(μ) = ∫_0^1 e^{μ(1−τ)} τ^k dτ, k = 0..NODES−1, for real μ: F_0 = (e^μ − 1)/μ,
+/// F_k = (k F_{k−1} − 1)/μ (stable upward for |μ| ≥ 4 > k), and the series
+/// F_k = Σ_m μ^m k!/(m+k+1)! below.
+fn exp_moments(mu: f64) -> [f64; NODES] {
+    let mut f = [0.0; NODES];
+    if mu.abs() >= 4.0 {
+        f[0] = mu.exp_m1() / mu;
+        for k in 1..NODES {
+            f[k] = (k as f64 * f[k - 1] - 1.0) / mu;
+        }
+        return f;
+    }
+    for (k, fk) in f.iter_mut().enumerate() {
+        let mut term = 1.0 / (k as f64 + 1.0);
+        let mut sum = term;
+        // |μ| < 4: the terms fall below 1e-17 of the sum within 40 of them.
+        for m in 0..60 {
+            term *= mu / (m + k + 2) as f64;
+            sum += term;
+            if term.abs() <= 1e-17 * sum.abs() {
+                break;
+            }
+        }
+        *fk = sum;
+    }
+    f
+}
 
 /// Monomial coefficients c_k of the Lagrange basis polynomial L_i(τ) = Σ c_k τ^k on the Gauss nodes.
 fn lagrange_monomials(i: usize) -> [f64; NODES] {
@@ -476,6 +539,60 @@ mod tests {
                 assert!((p - lagrange(i, tau)).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn overdamped_closed_form_weights_match_the_quadrature_ones() {
+        for (w0, a, h) in [
+            (100.0, 200.0, 0.5),
+            (30.0, 500.0, 0.1),
+            (1.0e3, 4.0e4, 0.002),
+        ] {
+            let osc = Oscillator {
+                omega0_sq: w0 * w0,
+                a,
+            };
+            assert!(2.0 * a * h > OVERDAMPED_PANELS);
+            let w = (a * a - w0 * w0).sqrt();
+            let q = osc.stepper_quadrature(h);
+            let c = osc.stepper_overdamped(h, w);
+            assert_eq!(osc.stepper(h), c);
+            let sx = q.wx.iter().fold(0.0_f64, |m, w| m.max(w.abs()));
+            let sv = q.wv.iter().fold(0.0_f64, |m, w| m.max(w.abs()));
+            for i in 0..NODES {
+                assert!((q.wx[i] - c.wx[i]).abs() < 1e-10 * sx, "a {a} wx[{i}]");
+                assert!((q.wv[i] - c.wv[i]).abs() < 1e-10 * sv, "a {a} wv[{i}]");
+            }
+        }
+        // The series and the recurrence of the moments agree where both hold.
+        for mu in [-4.0, -3.9999, 4.0] {
+            let direct = exp_moments(mu);
+            let nudged = exp_moments(mu * (1.0 - 1e-12));
+            for k in 0..NODES {
+                assert!(
+                    (direct[k] - nudged[k]).abs() < 1e-10 * direct[k].abs(),
+                    "{mu} {k}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_hugely_overdamped_mode_steps_finite_and_settles_at_the_static_value() {
+        // ζ = 5000 at ω0 = 1e7 rad/s (a high FE mode under Rayleigh damping), h = 1 ms: e^{wh}
+        // would overflow sinh; the quadrature would need 2e5 panels.
+        let osc = Oscillator {
+            omega0_sq: 1e14,
+            a: 5e10,
+        };
+        let st = osc.stepper(1e-3);
+        let (mut x, mut v) = (0.0, 0.0);
+        for _ in 0..100 {
+            st.step(&mut x, &mut v, &[1e7; NODES]);
+            assert!(x.is_finite() && v.is_finite());
+        }
+        // The slow rate ω0²/(2a) = 1000/s: after 0.1 s the static value f/ω0² = 1e-7.
+        assert!((x - 1e-7).abs() < 1e-12, "{x}");
     }
 
     #[test]

@@ -335,3 +335,59 @@ fn bad_contacts_are_refused_naming_the_field() {
     ));
     assert!(e.contains("vehicle.k"), "{e}");
 }
+
+#[test]
+fn the_fe_dynamics_with_zeta_steps_its_overdamped_high_modes_and_matches_the_monolithic_fe() {
+    // zeta on the FE beam is Rayleigh damping (ratio zeta at modes 1 and 2): the highest of the
+    // 2 × 100 modes are damped thousands of times critically. The exact modal stepper of the
+    // Bridge FMU against the monolithic FE system (Newmark, 20 µs), two axles.
+    use vbi_physics::{BridgeDynamics, ContactPath, FeDynamics};
+    let p = BridgeParams {
+        zeta: Some(0.02),
+        damping: 0.0,
+        ..Default::default()
+    };
+    let axles = [(0.0, 1.5e5), (6.0, 1.5e5)];
+    let mut d = FeDynamics::new(&p, 100).unwrap();
+    let rates = d.modes().damping_rates();
+    let zmax = rates
+        .iter()
+        .zip(d.modes().omegas())
+        .fold(0.0_f64, |m, (r, w)| m.max(r / (2.0 * w)));
+    assert!(zmax > 100.0, "{zmax}");
+    let h = 0.002;
+    let grid = Grid::new(0.0, 1.0, h).unwrap();
+    let mut fmu_like = vec![0.0];
+    for i in 0..grid.n {
+        let t = grid.t(i);
+        let paths: Vec<ContactPath> = axles
+            .iter()
+            .map(|&(o, f)| ContactPath::constant(V * t - o, V, f))
+            .collect();
+        d.advance(grid.t(i + 1) - t, &paths).unwrap();
+        let mut c = [0.0; 4];
+        fmu_like.push(d.values(&paths, &mut c)[0]);
+    }
+    let opts = FeOptions {
+        elements: 100,
+        ..Default::default()
+    };
+    let beam = FeBeam::new(&p, &opts).unwrap();
+    let mut sys = FeCoupledSystem::moving_forces(beam, motion(), &axles).unwrap();
+    let obs = sys.clone();
+    let mono = midspan_newmark(&mut sys, &grid, |t, u, v, a| {
+        obs.outputs_with(t, u, v, a).w_mid
+    });
+    let peak = mono.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let err = mono
+        .iter()
+        .zip(&fmu_like)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(d.state_is_finite());
+    eprintln!(
+        "FE with zeta: exact modal step vs Newmark {:.2e} of the peak",
+        err / peak
+    );
+    // Newmark's O(h²) error at 0.5 ms (4 sub-steps of the 2 ms grid): 1.7e-5 of the peak.
+    assert!(err < 1e-4 * peak, "{err:e} of {peak:e}");
+}
