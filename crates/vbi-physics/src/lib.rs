@@ -19,7 +19,9 @@ pub mod fe_beam;
 pub mod fe_coupled;
 pub mod fe_modal;
 pub mod moving_force;
+pub mod passage;
 pub mod sdof;
+pub mod train;
 pub mod vehicle;
 
 pub use bridge::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
@@ -28,4 +30,6 @@ pub use fe_beam::{FeBeam, FeDamping, FeOptions};
 pub use fe_coupled::FeCoupledSystem;
 pub use fe_modal::{FeModalStepper, FeModes};
 pub use moving_force::{Motion, MovingForce};
+pub use passage::{ExactPassage, PassageOptions, PassagePeaks, PassageWork};
+pub use train::{Axle, Train};
 pub use vehicle::{VehicleParams, VehicleStepper};
