@@ -20,6 +20,7 @@ pub mod fe_coupled;
 pub mod fe_modal;
 pub mod moving_force;
 pub mod passage;
+pub mod passage_ode;
 pub mod sdof;
 pub mod train;
 pub mod vehicle;
