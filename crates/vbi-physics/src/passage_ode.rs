@@ -98,8 +98,8 @@ impl OdeProblem for ModalTrainProblem {
         self.loads(t, &mut dy[n..]);
         for i in 0..n {
             dy[n + i] -= self.rate[i] * y[n + i] + self.omega2[i] * y[i];
-            dy[i] = y[n + i];
         }
+        dy[..n].copy_from_slice(&y[n..]);
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.events()
