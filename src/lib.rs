@@ -11,6 +11,8 @@
 //!   steppers (RK4, Dormand–Prince 5(4), Newmark-β), knowing nothing of bridges.
 //! - [`scenario::Scenario`]: a case (serde JSON), defaulting to the seed's Table 1.
 //! - [`simulate::simulate`]: a monolithic reference run with its [`simulate::Summary`].
+//! - [`sweep::SweepPlan`]: trains × speeds × bridges of exact moving-force passages
+//!   ([`physics::ExactPassage`]), with [`en1991`] helpers for the EN 1991-2 checks.
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
@@ -18,11 +20,13 @@
 pub mod cli;
 pub mod cosim;
 pub mod demo;
+pub mod en1991;
 pub mod fmu_build;
 pub mod plot;
 pub mod scenario;
 pub mod simulate;
 pub mod study;
+pub mod sweep;
 pub mod systems;
 
 // The member crates, under the names the application (and its tests) use for them.

@@ -6,6 +6,7 @@ mod demo;
 mod fmu;
 mod simulate;
 mod study;
+mod sweep;
 
 use std::path::PathBuf;
 
@@ -42,6 +43,8 @@ pub enum Command {
     Study(study::StudyArgs),
     /// Cost per macro step: Rust master (C ABI) vs monolithic RK4 vs the fmpy master; ratios.
     Bench(bench::BenchArgs),
+    /// Trains × speeds (× bridges): envelopes of deck deflection and acceleration, EN 1991-2 checks.
+    Sweep(sweep::SweepArgs),
 }
 
 /// Which vehicle model crosses the bridge.
@@ -262,5 +265,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Cosim(a) => cosim::run(a),
         Command::Study(a) => study::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Sweep(a) => sweep::run_cmd(a),
     }
 }

@@ -1,0 +1,371 @@
+//! `vbi sweep`: flags → a sweep plan; runs it (whole, one shard, or the merge of shards) and writes the outputs.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+
+use crate::en1991::Deck;
+use crate::error::{Error, Result};
+use crate::sweep::input::{self, ModeRule};
+use crate::sweep::{output, plot, run, run_all, Method, Model, Shard, SweepOutcome, SweepPlan};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// Moving axle loads (exact modal step by default).
+    MovingForce,
+    /// Train of 10-DOF RailCars (not available yet).
+    Railcar,
+    /// One sprung mass with a wheel per axle (not available yet).
+    SprungAxle,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SweepMethodArg {
+    /// Exact modal step, refined peaks.
+    Exact,
+    /// Dormand–Prince 5(4) on the same modal equations (--rtol).
+    Rk45,
+    /// Newmark-β average acceleration (--dt).
+    Newmark,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DeckArg {
+    /// Ballasted track: 3.5 m/s² (EN 1990 A2.4.4.2.1).
+    Ballasted,
+    /// Direct fastened (slab) track: 5 m/s².
+    Slab,
+}
+
+#[derive(Args, Debug)]
+pub struct SweepArgs {
+    /// Trains: hslm-a1..a10, hslm-a1,hslm-a4, or a train file (JSON); repeatable.
+    #[arg(long, value_name = "TRAINS")]
+    pub train: Vec<String>,
+    /// Speeds in km/h: START:STOP:STEP (e.g. 140:420:2.5), V1,V2,..., or both.
+    #[arg(long, value_name = "KMH", allow_hyphen_values = true)]
+    pub speeds: Option<String>,
+    /// Scenario JSON file whose bridge is swept (default: the seed's Table 1 bridge).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// A bridge file: {"L", "m", "E" and "I" or "f1", "c" or "zeta" or "type", "n_modes"?}.
+    #[arg(long, value_name = "FILE")]
+    pub bridge_file: Option<PathBuf>,
+    /// A list of bridges (JSON list or CSV with the bridge file's fields as columns).
+    #[arg(long, value_name = "FILE.json|csv")]
+    pub bridges: Option<PathBuf>,
+    /// Number of modes of every bridge.
+    #[arg(long, allow_hyphen_values = true)]
+    pub modes: Option<String>,
+    /// Modes up to max(F, 1.5 f1, f3) Hz (EN 1990 A2.4.4.2.1; default 30 unless a bridge states n_modes).
+    #[arg(long, value_name = "HZ", allow_hyphen_values = true)]
+    pub max_frequency: Option<f64>,
+    /// Monitored point: metres from the left support or a fraction of the span like 0.25L (default midspan).
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    pub monitor: Option<String>,
+    /// Vehicle model.
+    #[arg(long, value_enum, default_value_t = ModelArg::MovingForce)]
+    pub model: ModelArg,
+    /// Solution method of the moving-force passages.
+    #[arg(long, value_enum, default_value_t = SweepMethodArg::Exact)]
+    pub method: SweepMethodArg,
+    /// Newmark step (s; default 1e-4).
+    #[arg(long, allow_hyphen_values = true)]
+    pub dt: Option<f64>,
+    /// Dormand–Prince relative tolerance (default 1e-8).
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// Exact step: regular samples per period of the fastest component (default 8; peaks are refined).
+    #[arg(long, allow_hyphen_values = true)]
+    pub samples_per_period: Option<f64>,
+    /// Deck type for the acceleration limit.
+    #[arg(long, value_enum)]
+    pub deck: Option<DeckArg>,
+    /// Acceleration limit (m/s²) instead of --deck.
+    #[arg(long, value_name = "M_S2", allow_hyphen_values = true)]
+    pub a_limit: Option<f64>,
+    /// Free vibration after the last axle leaves (s).
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub free_vibration: f64,
+    /// Envelope CSV (header bridge,train,v_kmh,w_max,a_max,daf,...; SI); with --shard, JSON Lines (default stdout).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Envelope figure (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// Run the deterministic slice I of N (jobs j with j mod N = I - 1) and write JSON Lines.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Merge shard files (all N of one sweep) into the envelope, summary and plot of the whole sweep.
+    #[arg(long, value_name = "SHARD.jsonl", num_args = 1..)]
+    pub merge: Vec<PathBuf>,
+    /// Worker threads (0 = one per core); the results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+pub fn run_cmd(a: SweepArgs) -> Result<()> {
+    if !a.merge.is_empty() {
+        return merge_cmd(a);
+    }
+    let plan = plan(&a)?;
+    let shard = a.shard.as_deref().map(Shard::parse).transpose()?;
+    if shard.is_some() && a.plot.is_some() {
+        return Err(Error::param(
+            "--plot",
+            "a shard has no figure: plot the --merge of the shards",
+        ));
+    }
+    let out = a
+        .out
+        .as_ref()
+        .map(|p| output::create(p, "--out").map(|f| (p, f)))
+        .transpose()?;
+    let fig = a
+        .plot
+        .as_ref()
+        .map(|p| output::create(p, "--plot").map(|_| p))
+        .transpose()?;
+    if fig.is_some() {
+        plot::check(plan.bridges.len())?;
+    }
+    let shard_count = shard.map_or(plan.jobs(), |s| {
+        (0..plan.jobs()).filter(|&j| s.contains(j)).count()
+    });
+    let bar = progress(shard_count as u64);
+    let tick = || bar.inc(1);
+    let t0 = Instant::now();
+    if let Some(s) = shard {
+        let records = crate::sweep::with_threads(a.threads, || run(&plan, s, &tick))?;
+        bar.finish_and_clear();
+        let text = output::shard_text(&plan, s, &records)?;
+        return match out {
+            Some((p, f)) => output::write_all(f, p, &text),
+            None => {
+                print!("{text}");
+                Ok(())
+            }
+        };
+    }
+    let outcome = run_all(&plan, a.threads, &tick)?;
+    bar.finish_and_clear();
+    let secs = t0.elapsed().as_secs_f64();
+    finish(&outcome, out, fig)?;
+    println!(
+        "  ({} passages in {secs:.3} s on {} thread(s))",
+        plan.jobs(),
+        if a.threads == 0 {
+            rayon::current_num_threads()
+        } else {
+            a.threads
+        }
+    );
+    Ok(())
+}
+
+/// Writes the CSV and figure and prints the summary.
+fn finish(
+    o: &SweepOutcome,
+    out: Option<(&PathBuf, std::fs::File)>,
+    fig: Option<&PathBuf>,
+) -> Result<()> {
+    if let Some((p, f)) = out {
+        output::write_all(f, p, &output::csv_text(o))?;
+    }
+    if let Some(p) = fig {
+        plot::envelope(p, o)?;
+    }
+    print!("{}", output::summary(o));
+    Ok(())
+}
+
+fn merge_cmd(a: SweepArgs) -> Result<()> {
+    let plan_flags = [
+        ("--train", !a.train.is_empty()),
+        ("--speeds", a.speeds.is_some()),
+        ("--scenario", a.scenario.is_some()),
+        ("--bridge-file", a.bridge_file.is_some()),
+        ("--bridges", a.bridges.is_some()),
+        ("--shard", a.shard.is_some()),
+        ("--modes", a.modes.is_some()),
+        ("--monitor", a.monitor.is_some()),
+    ];
+    if let Some((f, _)) = plan_flags.iter().find(|(_, on)| *on) {
+        return Err(Error::param(
+            *f,
+            "--merge takes the plan from the shards; drop it",
+        ));
+    }
+    let out = a
+        .out
+        .as_ref()
+        .map(|p| output::create(p, "--out").map(|f| (p, f)))
+        .transpose()?;
+    let fig = a
+        .plot
+        .as_ref()
+        .map(|p| output::create(p, "--plot").map(|_| p))
+        .transpose()?;
+    let o = output::merge(&a.merge)?;
+    finish(&o, out, fig)
+}
+
+fn progress(n: u64) -> indicatif::ProgressBar {
+    if !std::io::stderr().is_terminal() || n < 200 {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(n);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} passages {elapsed}")
+    {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// The plan of the flags.
+pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
+    let model = match a.model {
+        ModelArg::MovingForce => Model::MovingForce,
+        ModelArg::Railcar => Model::Railcar,
+        ModelArg::SprungAxle => Model::SprungAxle,
+    };
+    let method = method(a)?;
+    let speeds = a
+        .speeds
+        .as_deref()
+        .ok_or_else(|| Error::param("--speeds", "is required (e.g. --speeds 140:420:2.5, km/h)"))?;
+    let speeds_kmh = input::parse_speeds(speeds)?;
+    if a.train.is_empty() {
+        return Err(Error::param(
+            "--train",
+            "is required (e.g. --train hslm-a1..a10, or a train file)",
+        ));
+    }
+    let trains = input::parse_trains(&a.train)?;
+    let rule = match (&a.modes, a.max_frequency) {
+        (Some(_), Some(_)) => {
+            return Err(Error::param(
+                "--max-frequency",
+                "give --modes or --max-frequency, not both",
+            ))
+        }
+        (Some(n), None) => ModeRule::Count(n.trim().parse().map_err(|_| {
+            Error::param(
+                "--modes",
+                format!("must be a whole number of modes >= 1, got `{n}`"),
+            )
+        })?),
+        (None, Some(f)) => ModeRule::MaxFrequency(f),
+        (None, None) => ModeRule::Default,
+    };
+    let sources = [
+        a.scenario.is_some(),
+        a.bridge_file.is_some(),
+        a.bridges.is_some(),
+    ];
+    if sources.iter().filter(|s| **s).count() > 1 {
+        return Err(Error::param(
+            "--bridges",
+            "give one of --scenario, --bridge-file, --bridges",
+        ));
+    }
+    let raw = if let Some(p) = &a.bridges {
+        input::load_bridges(p)?
+    } else if let Some(p) = &a.bridge_file {
+        vec![input::load_bridge_file(p)?]
+    } else {
+        vec![input::scenario_bridge(a.scenario.as_deref())?]
+    };
+    let bridges = raw
+        .into_iter()
+        .map(|(n, p, s)| input::with_modes(n, p, s, rule, a.monitor.as_deref()))
+        .collect::<Result<Vec<_>>>()?;
+    let (a_limit, limit_from) = match (a.deck, a.a_limit) {
+        (Some(_), Some(_)) => {
+            return Err(Error::param(
+                "--a-limit",
+                "give --deck or --a-limit, not both",
+            ))
+        }
+        (None, Some(x)) => (x, "--a-limit".to_string()),
+        (Some(DeckArg::Slab), None) => (
+            Deck::Slab.acceleration_limit(),
+            "slab track, EN 1990 A2.4.4.2.1".into(),
+        ),
+        _ => (
+            Deck::Ballasted.acceleration_limit(),
+            "ballasted track, EN 1990 A2.4.4.2.1".into(),
+        ),
+    };
+    if !(a.free_vibration.is_finite() && (0.0..=60.0).contains(&a.free_vibration)) {
+        return Err(Error::param(
+            "--free-vibration",
+            format!("must be in 0..=60 s, got {}", a.free_vibration),
+        ));
+    }
+    let plan = SweepPlan {
+        bridges,
+        trains,
+        speeds_kmh,
+        model,
+        method,
+        a_limit,
+        limit_from,
+        free_vibration: a.free_vibration,
+    };
+    plan.validate()?;
+    Ok(plan)
+}
+
+fn method(a: &SweepArgs) -> Result<Method> {
+    let not_for = |flag: &str, m: &str| Err(Error::param(flag, format!("is for --method {m}")));
+    match a.method {
+        SweepMethodArg::Exact => {
+            if a.dt.is_some() {
+                return not_for("--dt", "newmark");
+            }
+            if a.rtol.is_some() {
+                return not_for("--rtol", "rk45");
+            }
+            let spp = a.samples_per_period.unwrap_or(8.0);
+            if !(spp.is_finite() && (4.0..=1024.0).contains(&spp)) {
+                return Err(Error::param(
+                    "--samples-per-period",
+                    format!("must be in 4..=1024, got {spp}"),
+                ));
+            }
+            Ok(Method::Exact {
+                samples_per_period: spp,
+            })
+        }
+        SweepMethodArg::Rk45 => {
+            if a.dt.is_some() {
+                return not_for("--dt", "newmark");
+            }
+            let rtol = a.rtol.unwrap_or(1e-8);
+            if !(rtol.is_finite() && rtol > 0.0 && rtol <= 1e-3) {
+                return Err(Error::param(
+                    "--rtol",
+                    format!("must be in (0, 1e-3], got {rtol}"),
+                ));
+            }
+            Ok(Method::Rk45 { rtol })
+        }
+        SweepMethodArg::Newmark => {
+            if a.rtol.is_some() {
+                return not_for("--rtol", "rk45");
+            }
+            let dt = a.dt.unwrap_or(1e-4);
+            if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {
+                return Err(Error::param(
+                    "--dt",
+                    format!("must be in (0, 0.01] s, got {dt}"),
+                ));
+            }
+            Ok(Method::Newmark { dt })
+        }
+    }
+}

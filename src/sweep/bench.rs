@@ -1,0 +1,170 @@
+//! `vbi bench sweep`: the target sweep timed (best wall time of repeats), its ratio to 0.2 s, and its accuracy against a converged reference.
+//!
+//! The target: one bridge (L = 15 m, m = 20 000 kg/m, f1 = 6 Hz, ζ = 1.35 %, 3 modes, midspan)
+//! × HSLM-A1..A10 × 140..420 km/h step 2.5 = 1130 passages, each to 1 s after the last axle
+//! leaves. The reference is the same sweep sampled 8× finer (64 points per fastest period); the
+//! study (`--study`) shows the peak error of plain sampling against the refined peaks.
+
+use std::time::Instant;
+
+use clap::Args;
+
+use super::{run_all, BridgeCase, Method, Model, SweepOutcome, SweepPlan, TrainCase};
+use crate::error::Result;
+use crate::physics::{BridgeParams, ExactPassage, ModalBridge, PassageOptions, PassageWork, Train};
+
+/// Flags of `vbi bench sweep`.
+#[derive(Args, Debug, Clone)]
+pub struct SweepBenchArgs {
+    /// Timed repeats after one warm-up run (the minimum is reported).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub repeats: u32,
+    /// Worker threads (0 = one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Also print the peak-sampling study (samples per period 4..32 against 64).
+    #[arg(long)]
+    pub study: bool,
+}
+
+/// The target wall time (s).
+pub const TARGET_SECONDS: f64 = 0.2;
+
+/// The plan of the target sweep at `samples_per_period`.
+pub fn target_plan(samples_per_period: f64) -> Result<SweepPlan> {
+    let params = BridgeParams {
+        length: 15.0,
+        mass_per_length: 20_000.0,
+        f1: Some(6.0),
+        zeta: Some(0.0135),
+        n_modes: 3,
+        ..Default::default()
+    };
+    let trains = (1..=10)
+        .map(|i| Train::hslm_a(i).map(|t| TrainCase::from_train(&t)))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(SweepPlan {
+        bridges: vec![BridgeCase {
+            name: "L15".into(),
+            params,
+            monitor: 7.5,
+            modes_from: "3 modes (the issue's target)".into(),
+        }],
+        trains,
+        speeds_kmh: super::input::parse_speeds("140:420:2.5")?,
+        model: Model::MovingForce,
+        method: Method::Exact { samples_per_period },
+        a_limit: 3.5,
+        limit_from: "ballasted".into(),
+        free_vibration: 1.0,
+    })
+}
+
+/// Largest relative differences (w_max, a_max) between two outcomes of the same plan shape.
+pub fn max_rel_diff(a: &SweepOutcome, b: &SweepOutcome) -> (f64, f64) {
+    a.records
+        .iter()
+        .zip(&b.records)
+        .fold((0.0_f64, 0.0_f64), |(w, x), (r, s)| {
+            (
+                w.max((r.w_max / s.w_max - 1.0).abs()),
+                x.max((r.a_max / s.a_max - 1.0).abs()),
+            )
+        })
+}
+
+pub fn run(a: &SweepBenchArgs) -> Result<()> {
+    let plan = target_plan(8.0)?;
+    let nop = || {};
+    run_all(&plan, a.threads, &nop)?;
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..a.repeats {
+        let t0 = Instant::now();
+        let o = run_all(&plan, a.threads, &nop)?;
+        best = best.min(t0.elapsed().as_secs_f64());
+        out = Some(o);
+    }
+    let out = out.expect("at least one repeat");
+    let reference = run_all(&target_plan(64.0)?, a.threads, &nop)?;
+    let (ew, ea) = max_rel_diff(&out, &reference);
+    let threads = if a.threads == 0 {
+        rayon::current_num_threads()
+    } else {
+        a.threads
+    };
+    let met = |ok: bool| if ok { "met" } else { "NOT met" };
+    println!(
+        "vbi bench sweep: L = 15 m, m = 20 t/m, f1 = 6 Hz, zeta = 1.35 %, 3 modes, midspan x HSLM-A1..A10 x 140..420 km/h step 2.5 = {} passages, {threads} thread(s), best of {} after a warm-up",
+        plan.jobs(),
+        a.repeats
+    );
+    println!(
+        "  wall time            : {:>8.4} s   ({:.1} us per passage)",
+        best,
+        best * 1e6 / plan.jobs() as f64
+    );
+    println!(
+        "  ratio to the 0.2 s target: {:>5.2}   (target <= 1: {})",
+        best / TARGET_SECONDS,
+        met(best <= TARGET_SECONDS)
+    );
+    println!(
+        "  against the reference (64 samples per period): max |rel. diff| w_max {ew:.1e}, a_max {ea:.1e} (target <= 1e-3: {})",
+        met(ew <= 1e-3 && ea <= 1e-3)
+    );
+    if a.study {
+        study()?;
+    }
+    Ok(())
+}
+
+/// The peak-sampling study: refined and plain-sample maxima at 4..32 samples per period against
+/// the refined maxima at 64, over the 1130 passages.
+pub fn study() -> Result<()> {
+    let plan = target_plan(64.0)?;
+    let b = ModalBridge::new(plan.bridges[0].params.clone())?;
+    let trains: Vec<Train> = plan
+        .trains
+        .iter()
+        .map(TrainCase::to_train)
+        .collect::<Result<_>>()?;
+    let run = |spp: f64| -> Result<Vec<crate::physics::PassagePeaks>> {
+        let ex = ExactPassage::new(
+            &b,
+            PassageOptions {
+                samples_per_period: spp,
+                ..PassageOptions::midspan(15.0)
+            },
+        )?;
+        let mut w = PassageWork::default();
+        let mut out = Vec::new();
+        for t in &trains {
+            for v in &plan.speeds_kmh {
+                out.push(ex.run(t, v / 3.6, &mut w)?);
+            }
+        }
+        Ok(out)
+    };
+    let reference = run(64.0)?;
+    println!("  peak study: max |rel. error| against the refined peaks at 64 samples per period");
+    println!("    samples/period   refined w_max   refined a_max   samples w_max   samples a_max");
+    for spp in [4.0, 6.0, 8.0, 16.0, 32.0] {
+        let r = run(spp)?;
+        let e = |f: &dyn Fn(&crate::physics::PassagePeaks) -> f64,
+                 g: &dyn Fn(&crate::physics::PassagePeaks) -> f64| {
+            r.iter()
+                .zip(&reference)
+                .map(|(a, b)| (f(a) / g(b) - 1.0).abs())
+                .fold(0.0, f64::max)
+        };
+        println!(
+            "    {spp:>14}   {:>13.1e}   {:>13.1e}   {:>13.1e}   {:>13.1e}",
+            e(&|p| p.w_max, &|p| p.w_max),
+            e(&|p| p.a_max, &|p| p.a_max),
+            e(&|p| p.w_grid, &|p| p.w_max),
+            e(&|p| p.a_grid, &|p| p.a_max)
+        );
+    }
+    Ok(())
+}
