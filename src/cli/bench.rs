@@ -19,7 +19,11 @@ use crate::simulate::VehicleKind;
 use crate::solvers::{rk4, OdeProblem};
 
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct BenchArgs {
+    /// Another benchmark (default: the co-simulation step cost below).
+    #[command(subcommand)]
+    pub kind: Option<BenchKind>,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     #[command(flatten)]
@@ -46,7 +50,17 @@ pub struct BenchArgs {
     pub python: Option<PathBuf>,
 }
 
+/// The sibling benchmarks of `vbi bench`.
+#[derive(clap::Subcommand, Debug)]
+pub enum BenchKind {
+    /// The sweep target: 1130 exact moving-force passages against 0.2 s wall, and their accuracy.
+    Sweep(crate::sweep::bench::SweepBenchArgs),
+}
+
 pub fn run(a: BenchArgs) -> Result<()> {
+    if let Some(BenchKind::Sweep(s)) = &a.kind {
+        return crate::sweep::bench::run(s);
+    }
     let sc = a.scenario.scenario()?;
     let kind: VehicleKind = a.scenario.vehicle.into();
     let grid = macro_grid(&sc, a.macro_step, a.scenario.t_end)?;

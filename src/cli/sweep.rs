@@ -77,7 +77,7 @@ pub struct SweepArgs {
     /// Dormand–Prince relative tolerance (default 1e-8).
     #[arg(long, allow_hyphen_values = true)]
     pub rtol: Option<f64>,
-    /// Exact step: regular samples per period of the fastest component (default 8; peaks are refined).
+    /// Exact step: regular samples per period of the fastest component (default 6; peaks are refined).
     #[arg(long, allow_hyphen_values = true)]
     pub samples_per_period: Option<f64>,
     /// Deck type for the acceleration limit.
@@ -330,7 +330,9 @@ fn method(a: &SweepArgs) -> Result<Method> {
             if a.rtol.is_some() {
                 return not_for("--rtol", "rk45");
             }
-            let spp = a.samples_per_period.unwrap_or(8.0);
+            let spp = a
+                .samples_per_period
+                .unwrap_or(crate::physics::PassageOptions::midspan(1.0).samples_per_period);
             if !(spp.is_finite() && (4.0..=1024.0).contains(&spp)) {
                 return Err(Error::param(
                     "--samples-per-period",

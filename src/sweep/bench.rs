@@ -74,7 +74,7 @@ pub fn max_rel_diff(a: &SweepOutcome, b: &SweepOutcome) -> (f64, f64) {
 }
 
 pub fn run(a: &SweepBenchArgs) -> Result<()> {
-    let plan = target_plan(8.0)?;
+    let plan = target_plan(PassageOptions::midspan(15.0).samples_per_period)?;
     let nop = || {};
     run_all(&plan, a.threads, &nop)?;
     let mut best = f64::INFINITY;

@@ -273,7 +273,7 @@ impl MovingForceSolver {
         let mut options = Vec::new();
         let spp = match plan.method {
             Method::Exact { samples_per_period } => samples_per_period,
-            _ => 8.0,
+            _ => PassageOptions::midspan(1.0).samples_per_period,
         };
         for b in &plan.bridges {
             let mb = ModalBridge::new(b.params.clone()).map_err(|e| name_bridge(e, &b.name))?;

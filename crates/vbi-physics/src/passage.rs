@@ -7,11 +7,11 @@
 //! changes g (its sine is 0 at both ends of the span). Stepping with that matrix has no
 //! time-discretisation error: the samples are the exact modal solution to round-off, for any step.
 //!
-//! The only sampling question is where the peak lies. The scan samples a regular grid (8 points
+//! The only sampling question is where the peak lies. The scan samples a regular grid (6 points
 //! per period of the fastest component by default) merged with every event time (so kinks of the
 //! acceleration at events are sampled exactly), estimates the extremum of each segment whose
 //! derivative changes sign by cubic Hermite interpolation (derivatives are exact too), keeps the
-//! segments within 0.5 % of the best estimate, and refines each by a safeguarded Newton iteration on
+//! segments within 1 % of the best estimate, and refines each by a safeguarded Newton iteration on
 //! the exact solution. [`PassagePeaks`] reports the grid maxima too, so the peak error of plain
 //! sampling can be shown.
 //!
@@ -34,7 +34,7 @@ pub struct PassageOptions {
     pub monitor: f64,
     /// Free vibration after the last axle leaves the span (s).
     pub free_vibration: f64,
-    /// Regular samples per period of the fastest component (≥ 4; default 8).
+    /// Regular samples per period of the fastest component (≥ 4; default 6).
     pub samples_per_period: f64,
     /// Refine the peaks on the exact solution (true) or report the sample maxima only.
     pub refine: bool,
@@ -43,12 +43,12 @@ pub struct PassageOptions {
 }
 
 impl PassageOptions {
-    /// Midspan of `length`, 1 s of free vibration, 8 samples per period, refined peaks.
+    /// Midspan of `length`, 1 s of free vibration, 6 samples per period, refined peaks.
     pub fn midspan(length: f64) -> Self {
         PassageOptions {
             monitor: 0.5 * length,
             free_vibration: 1.0,
-            samples_per_period: 8.0,
+            samples_per_period: 6.0,
             refine: true,
             max_points: 50_000_000,
         }
@@ -313,7 +313,7 @@ struct Tracker {
 }
 
 /// Relative margin below the best estimate within which a segment is refined too.
-const CAND_TOL: f64 = 0.005;
+const CAND_TOL: f64 = 0.01;
 
 impl Tracker {
     fn reset(&mut self) {
@@ -697,7 +697,7 @@ impl ExactPassage {
                 let te = work.events.get(cur.ev).map_or(f64::INFINITY, |e| e.t);
                 while cur.k < grid.n && grid.t(cur.k) < te {
                     let t = grid.t(cur.k);
-                    let o = step_regular(work);
+                    let o = step_regular(work, statik);
                     cur.t = t;
                     cur.k += 1;
                     points += 1;
@@ -791,16 +791,28 @@ impl ExactPassage {
 /// The regular step of every mode from `work.zb` into `work.za`, with the outputs at the new
 /// point: (w, ẇ, a, ȧ) (or the static (w, ẇ)).
 #[inline(always)]
-fn step_regular(work: &mut PassageWork) -> [f64; 4] {
+fn step_regular(work: &mut PassageWork, statik: bool) -> [f64; 4] {
     let mut o = [0.0; 4];
-    for ((a, b), (st, c)) in work
+    let modes = work
         .za
         .iter_mut()
         .zip(&work.zb)
-        .zip(work.regular.iter().zip(&work.coef))
-    {
-        *a = st.apply(b);
-        accumulate(&mut o, c, a);
+        .zip(work.regular.iter().zip(&work.coef));
+    if statik {
+        for ((a, b), (st, c)) in modes {
+            *a = st.apply(b);
+            accumulate(&mut o, c, a);
+        }
+        return o;
+    }
+    // The dynamic rows: w = φ q, ẇ = φ q̇ (c[0][2] = c[1][3] = 0).
+    for ((a, b), (st, c)) in modes {
+        let z = st.apply(b);
+        *a = z;
+        o[0] += c[0][0] * z[0];
+        o[1] += c[1][1] * z[1];
+        o[2] += c[2][0] * z[0] + c[2][1] * z[1] + c[2][2] * z[2];
+        o[3] += c[3][0] * z[0] + c[3][1] * z[1] + c[3][2] * z[2] + c[3][3] * z[3];
     }
     o
 }
