@@ -341,4 +341,19 @@ fn bad_input_gives_one_line_errors() {
         &vbi(&["--train", "nofile.json", "--speeds", "300"]),
         "nofile.json",
     );
+    // A crawl that would need more than the sample bound is refused before it starts.
+    fails_with_one_line(&with(&["--speeds", "0.001"]), "samples");
+}
+
+#[test]
+fn bench_sweep_reports_the_ratio_and_the_accuracy() {
+    // Not a timing test: it only checks that the benchmark runs and says what it measured.
+    let out = Command::new(env!("CARGO_BIN_EXE_vbi"))
+        .args(["bench", "sweep", "--repeats", "1"])
+        .output()
+        .unwrap();
+    let text = ok(out);
+    assert!(text.contains("1130 passages"), "{text}");
+    assert!(text.contains("ratio to the 0.2 s target"), "{text}");
+    assert!(text.contains("(target <= 1e-3: met)"), "{text}");
 }

@@ -310,6 +310,7 @@ struct Tracker {
     best: f64,
     grid: f64,
     grid_t: f64,
+    prune_at: usize,
 }
 
 /// Relative margin below the best estimate within which a segment is refined too.
@@ -322,6 +323,7 @@ impl Tracker {
         self.best = 0.0;
         self.grid = 0.0;
         self.grid_t = 0.0;
+        self.prune_at = 64;
     }
 
     fn sample(&mut self, p: &Pt) {
@@ -342,8 +344,11 @@ impl Tracker {
         }
         self.best = self.best.max(c.est);
         self.cands.push(c);
-        if self.cands.len() > 64 {
+        if self.cands.len() > self.prune_at {
             self.prune(4 * z0.len());
+            // Amortised: many near-equal peaks (a long uniform train) stay; prune again only
+            // when the list has doubled.
+            self.prune_at = (2 * self.cands.len()).max(64);
         }
     }
 
@@ -570,7 +575,7 @@ impl ExactPassage {
             ));
         }
         let t_end = self.end_time(train, v);
-        let grid = self.grid(t_end, self.fastest(v), v)?;
+        let grid = self.grid(t_end, self.fastest(v), Some(v))?;
         self.events(train, v, &mut work.events);
         work.kernels.clear();
         work.kernels
@@ -639,7 +644,7 @@ impl ExactPassage {
         train.validate()?;
         let s_end = train.length() + self.length;
         let k_max = self.modes.iter().map(|m| m.k).fold(0.0, f64::max);
-        let grid = self.grid(s_end, k_max, 1.0)?;
+        let grid = self.grid(s_end, k_max, None)?;
         self.events(train, 1.0, &mut work.events);
         work.kernels.clear();
         work.kernels
@@ -648,19 +653,30 @@ impl ExactPassage {
         Ok(self.peak(&work.w, &work.kernels, Quantity::Static))
     }
 
-    /// The regular grid over [0, t_end] for a fastest component `rate` (rad per unit of time).
-    fn grid(&self, t_end: f64, rate: f64, v: f64) -> Result<Grid> {
+    /// The regular grid over [0, t_end] for a fastest component `rate` (rad per unit of time);
+    /// `v` the speed of a passage (None: the static scan over the head position).
+    fn grid(&self, t_end: f64, rate: f64, v: Option<f64>) -> Result<Grid> {
         let dt_max = 2.0 * PI / (rate * self.opts.samples_per_period);
         let n = (t_end / dt_max).ceil().max(1.0);
-        if n > self.opts.max_points as f64 {
+        if !n.is_finite() || n > self.opts.max_points as f64 {
+            let (field, what) = match v {
+                Some(v) => (
+                    "speed",
+                    format!("the passage at {:.1} km/h ({t_end:.0} s)", v * 3.6),
+                ),
+                None => ("train", format!("the static scan of {t_end:.0} m")),
+            };
             return Err(Error::param(
-                "speed",
+                field,
                 format!(
-                    "{:.1} km/h needs {n:.0} samples for {:.0} s of passage at {} modes (at most {}); use fewer modes or a higher speed",
-                    v * 3.6,
-                    t_end,
+                    "{what} needs {n:.0} samples at {} modes (at most {}); use fewer modes{}",
                     self.modes.len(),
-                    self.opts.max_points
+                    self.opts.max_points,
+                    if v.is_some() {
+                        " or a higher speed"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }
