@@ -660,10 +660,7 @@ impl ExactPassage {
         let n = (t_end / dt_max).ceil().max(1.0);
         if !n.is_finite() || n > self.opts.max_points as f64 {
             let (field, what) = match v {
-                Some(v) => (
-                    "speed",
-                    format!("the passage at {:.1} km/h ({t_end:.0} s)", v * 3.6),
-                ),
+                Some(_) => ("speed", format!("the passage of {t_end:.0} s")),
                 None => ("train", format!("the static scan of {t_end:.0} m")),
             };
             return Err(Error::param(
