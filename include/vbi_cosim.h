@@ -41,6 +41,12 @@ typedef char fmi2Char;
 typedef const fmi2Char *fmi2String;
 
 /**
+ * `fmi2Type`, a C enum of the standard, received as its `int` (any value the caller passes is
+ * representable, and checked), with the standard's values.
+ */
+typedef int fmi2Type;
+
+/**
  * Opaque pointer to the importer's environment, passed back to the callbacks.
  */
 typedef void *fmi2ComponentEnvironment;
@@ -85,6 +91,11 @@ typedef void *fmi2FMUstate;
 
 typedef char fmi2Byte;
 
+/**
+ * `fmi2StatusKind`, a C enum of the standard, received as its `int` (as `fmi2Type`).
+ */
+typedef int fmi2StatusKind;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -105,11 +116,13 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c,
                                const fmi2String *categories);
 
 /**
- * Creates an instance of the model whose GUID is `fmuGUID` (Bridge, Vehicle or MovingForce);
- * NULL on any error (logged through the callback when there is one).
+ * Creates an instance of the model whose GUID is `fmuGUID`; NULL on any error (logged through
+ * the callback when there is one). A binary named after a model (`Bridge.so` in Bridge.fmu)
+ * serves only that model's GUIDs; `libvbi_fmu.so` serves every model. The handle is an opaque
+ * token of the library's registry of live instances, not a pointer.
  */
 fmi2Component fmi2Instantiate(fmi2String instanceName,
-                              int fmuType,
+                              fmi2Type fmuType,
                               fmi2String fmuGUID,
                               fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions,
@@ -117,7 +130,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName,
                               fmi2Boolean loggingOn);
 
 /**
- * Frees an instance (NULL is ignored).
+ * Frees an instance with the FMU states it still holds. NULL, an already freed or a foreign
+ * handle is ignored.
  */
 void fmi2FreeInstance(fmi2Component c);
 
@@ -174,15 +188,17 @@ fmi2Status fmi2SetString(fmi2Component c,
                          const fmi2String *value);
 
 /**
- * Saves the instance's state into `*FMUstate` (a new state when `*FMUstate` is NULL, else the
- * existing one is overwritten).
+ * Saves the instance's state into `*FMUstate`: a new state when `*FMUstate` is NULL, else the
+ * live state it names is overwritten. The instance owns its states: those not freed with
+ * fmi2FreeFMUstate are freed by fmi2FreeInstance.
  */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate);
 
 /**
- * Frees `*FMUstate` and sets it to NULL (a NULL `*FMUstate` is a no-op).
+ * Frees `*FMUstate` and sets it to NULL (a NULL `*FMUstate` is a no-op; a state that is not a
+ * live state of this instance is an error).
  */
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate);
 
@@ -193,6 +209,10 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c,
                                  fmi2Byte *serializedState,
                                  size_t size);
 
+/**
+ * A state from bytes of fmi2SerializeFMUstate, into `*FMUstate` (a new state when NULL, else
+ * the live state it names is overwritten).
+ */
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c,
                                    const fmi2Byte *serializedState,
                                    size_t size,
@@ -233,23 +253,23 @@ fmi2Status fmi2CancelStep(fmi2Component c);
 
 /**
  * `fmi2DoStepStatus` and `fmi2PendingStatus` are not available (steps never return
- * fmi2Pending): fmi2Discard, as the standard asks.
+ * fmi2Pending): fmi2Discard.
  */
-fmi2Status fmi2GetStatus(fmi2Component c, int s, fmi2Status *value);
+fmi2Status fmi2GetStatus(fmi2Component c, fmi2StatusKind s, fmi2Status *value);
 
 /**
  * `fmi2LastSuccessfulTime`: the FMU's current time.
  */
-fmi2Status fmi2GetRealStatus(fmi2Component c, int s, fmi2Real *value);
+fmi2Status fmi2GetRealStatus(fmi2Component c, fmi2StatusKind s, fmi2Real *value);
 
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, int s, fmi2Integer *value);
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, fmi2StatusKind s, fmi2Integer *value);
 
 /**
  * `fmi2Terminated`: false (these FMUs never ask to end the simulation).
  */
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, int s, fmi2Boolean *value);
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, fmi2StatusKind s, fmi2Boolean *value);
 
-fmi2Status fmi2GetStringStatus(fmi2Component c, int s, fmi2String *value);
+fmi2Status fmi2GetStringStatus(fmi2Component c, fmi2StatusKind s, fmi2String *value);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -1,6 +1,7 @@
 //! In-process tests of the C ABI (`fmi2…` functions of libvbi_fmu) against FMI 2.0's rules:
 //! the normal sequence, every forbidden call order, GUID/NULL/value-reference/NaN misuse, step
-//! checks, injected panics, FMU state round trips and corruption, threads and logging.
+//! checks, FMU state round trips and corruption, threads and logging. (Injected panics are tested
+//! in vbi-fmu's own unit tests, the only build in which the panic hook exists.)
 
 mod common;
 
@@ -10,7 +11,6 @@ use std::ptr;
 use common::{callbacks, loaded_bridge, run, Fmu, Sink, ERR, OK, P, V};
 use vbi_cosim::fmi2::bridge as b;
 use vbi_cosim::fmi2::export::*;
-use vbi_cosim::fmi2::instance::PANIC_TEST_GUID;
 use vbi_cosim::fmi2::moving_force as mf;
 use vbi_cosim::fmi2::state_machine::{Func, State, TABLE};
 use vbi_cosim::fmi2::types::*;
@@ -171,13 +171,7 @@ unsafe fn invoke(f: &Fmu, func: Func, saved: fmi2FMUstate, bytes: &[u8]) -> fmi2
 
 /// A fresh Bridge brought into `state`.
 fn bridge_in(state: State) -> Fmu {
-    common::quiet_test_hook_panics();
-    let guid = if state == State::Error {
-        PANIC_TEST_GUID
-    } else {
-        BRIDGE_GUID
-    };
-    let f = Fmu::new(guid);
+    let f = Fmu::new(BRIDGE_GUID);
     if state == State::Instantiated {
         return f;
     }
@@ -189,7 +183,9 @@ fn bridge_in(state: State) -> Fmu {
     match state {
         State::StepComplete => {}
         State::Terminated => assert_eq!({ fmi2Terminate(f.c) }, OK),
-        State::Error => assert_eq!(f.step(0.0, 0.01), ERR),
+        // The state a failed step or a caught panic leaves (the panic itself is tested in
+        // vbi-fmu's export.rs, where the panic hook exists).
+        State::Error => f.with(|i| i.state = State::Error),
         s => panic!("state {s:?} is not reachable with synchronous steps"),
     }
     assert_eq!(f.state(), state);
@@ -342,59 +338,198 @@ fn unknown_guid_type_name_and_null_callbacks_are_refused() {
     }
 }
 
-#[test]
-fn null_instance_is_an_error_for_every_function() {
-    let n = ptr::null_mut();
+/// Every function that takes an instance, called on `n`, with valid other arguments.
+fn every_call(n: fmi2Component) -> Vec<fmi2Status> {
     let mut r = [0.0];
     let mut i = [0];
     let vr = [0u32];
     let mut s: fmi2FMUstate = ptr::null_mut();
     let mut size = 0usize;
-    {
-        fmi2FreeInstance(n);
-        let all = [
-            fmi2SetDebugLogging(n, 1, 0, ptr::null()),
-            fmi2SetupExperiment(n, 0, 0.0, 0.0, 0, 0.0),
-            fmi2EnterInitializationMode(n),
-            fmi2ExitInitializationMode(n),
-            fmi2Terminate(n),
-            fmi2Reset(n),
-            fmi2GetReal(n, vr.as_ptr(), 1, r.as_mut_ptr()),
-            fmi2GetInteger(n, vr.as_ptr(), 1, i.as_mut_ptr()),
-            fmi2GetBoolean(n, vr.as_ptr(), 1, i.as_mut_ptr()),
-            fmi2GetString(n, vr.as_ptr(), 0, ptr::null_mut()),
-            fmi2SetReal(n, vr.as_ptr(), 1, r.as_ptr()),
-            fmi2SetInteger(n, vr.as_ptr(), 1, i.as_ptr()),
-            fmi2SetBoolean(n, vr.as_ptr(), 1, i.as_ptr()),
-            fmi2SetString(n, vr.as_ptr(), 0, ptr::null()),
-            fmi2GetFMUstate(n, &mut s),
-            fmi2SetFMUstate(n, s),
-            fmi2FreeFMUstate(n, &mut s),
-            fmi2SerializedFMUstateSize(n, s, &mut size),
-            fmi2SerializeFMUstate(n, s, ptr::null_mut(), 0),
-            fmi2DeSerializeFMUstate(n, ptr::null(), 0, &mut s),
-            fmi2GetDirectionalDerivative(
-                n,
-                ptr::null(),
-                0,
-                ptr::null(),
-                0,
-                ptr::null(),
-                ptr::null_mut(),
-            ),
-            fmi2SetRealInputDerivatives(n, vr.as_ptr(), 1, i.as_ptr(), r.as_ptr()),
-            fmi2GetRealOutputDerivatives(n, vr.as_ptr(), 1, i.as_ptr(), r.as_mut_ptr()),
-            fmi2DoStep(n, 0.0, 0.1, 0),
-            fmi2CancelStep(n),
-            fmi2GetStatus(n, 0, &mut fmi2Status::fmi2OK),
-            fmi2GetRealStatus(n, 2, r.as_mut_ptr()),
-            fmi2GetIntegerStatus(n, 0, i.as_mut_ptr()),
-            fmi2GetBooleanStatus(n, 3, i.as_mut_ptr()),
-            fmi2GetStringStatus(n, 1, &mut ptr::null()),
-        ];
-        assert!(all.iter().all(|&st| st == ERR), "{all:?}");
+    let all = vec![
+        fmi2SetDebugLogging(n, 1, 0, ptr::null()),
+        fmi2SetupExperiment(n, 0, 0.0, 0.0, 0, 0.0),
+        fmi2EnterInitializationMode(n),
+        fmi2ExitInitializationMode(n),
+        fmi2Terminate(n),
+        fmi2Reset(n),
+        fmi2GetReal(n, vr.as_ptr(), 1, r.as_mut_ptr()),
+        fmi2GetInteger(n, vr.as_ptr(), 1, i.as_mut_ptr()),
+        fmi2GetBoolean(n, vr.as_ptr(), 1, i.as_mut_ptr()),
+        fmi2GetString(n, vr.as_ptr(), 0, ptr::null_mut()),
+        fmi2SetReal(n, vr.as_ptr(), 1, r.as_ptr()),
+        fmi2SetInteger(n, vr.as_ptr(), 1, i.as_ptr()),
+        fmi2SetBoolean(n, vr.as_ptr(), 1, i.as_ptr()),
+        fmi2SetString(n, vr.as_ptr(), 0, ptr::null()),
+        fmi2GetFMUstate(n, &mut s),
+        fmi2SetFMUstate(n, s),
+        fmi2FreeFMUstate(n, &mut s),
+        fmi2SerializedFMUstateSize(n, s, &mut size),
+        fmi2SerializeFMUstate(n, s, ptr::null_mut(), 0),
+        fmi2DeSerializeFMUstate(n, ptr::null(), 0, &mut s),
+        fmi2GetDirectionalDerivative(
+            n,
+            ptr::null(),
+            0,
+            ptr::null(),
+            0,
+            ptr::null(),
+            ptr::null_mut(),
+        ),
+        fmi2SetRealInputDerivatives(n, vr.as_ptr(), 1, i.as_ptr(), r.as_ptr()),
+        fmi2GetRealOutputDerivatives(n, vr.as_ptr(), 1, i.as_ptr(), r.as_mut_ptr()),
+        fmi2DoStep(n, 0.0, 0.1, 0),
+        fmi2CancelStep(n),
+        fmi2GetStatus(n, 0, &mut fmi2Status::fmi2OK),
+        fmi2GetRealStatus(n, 2, r.as_mut_ptr()),
+        fmi2GetIntegerStatus(n, 0, i.as_mut_ptr()),
+        fmi2GetBooleanStatus(n, 3, i.as_mut_ptr()),
+        fmi2GetStringStatus(n, 1, &mut ptr::null()),
+    ];
+    assert!(s.is_null(), "nothing written through a refused call");
+    assert_eq!((r, i, size), ([0.0], [0], 0), "nothing written");
+    all
+}
+
+#[test]
+fn null_instance_is_an_error_for_every_function() {
+    fmi2FreeInstance(ptr::null_mut());
+    let all = every_call(ptr::null_mut());
+    assert!(all.iter().all(|&st| st == ERR), "{all:?}");
+}
+
+/// A handle is checked against the registry of live instances before anything is read: a freed
+/// handle (also after its slot holds a new instance), a state, a pointer to other memory or a
+/// made-up value is refused by every function and ignored by fmi2FreeInstance, freed twice or
+/// more, and the live instances are untouched.
+#[test]
+fn freed_foreign_and_made_up_handles_are_refused_by_every_function() {
+    let live = loaded_bridge(b::VR_N_MODES, 2);
+    let state = live.get_state();
+    let freed = Fmu::new(BRIDGE_GUID);
+    let dead = freed.c;
+    fmi2FreeInstance(dead);
+    fmi2FreeInstance(dead);
+    // The Fmu's drop frees it a third time.
+    drop(freed);
+    let reuser = Fmu::new(VEHICLE_GUID);
+    reuser.init();
+    assert_ne!(reuser.c, dead, "a new instance gets a new handle");
+    let local = [7u64; 8];
+    let made_up: Vec<fmi2Component> = vec![
+        dead,
+        state,
+        local.as_ptr() as fmi2Component,
+        (&live.sink as *const _) as fmi2Component,
+        1 as fmi2Component,
+        usize::MAX as fmi2Component,
+        (live.c as usize ^ 1) as fmi2Component,
+        (live.c as usize ^ (1 << 40)) as fmi2Component,
+    ];
+    for &h in &made_up {
+        let all = every_call(h);
+        assert!(all.iter().all(|&st| st == ERR), "{h:p}: {all:?}");
+        fmi2FreeInstance(h);
     }
+    assert_eq!(local, [7u64; 8]);
+    // The live instances saw none of it.
+    assert!(live.errors().is_empty(), "{:?}", live.errors());
+    assert!(reuser.errors().is_empty(), "{:?}", reuser.errors());
+    assert_eq!(live.step(0.0, 0.01), OK);
+    assert_eq!(reuser.step(0.0, 0.01), OK);
+    assert_eq!(live.set_state(state), OK);
+    live.free_state(state);
+}
+
+/// An FMU state is checked against its instance's live states: a freed one, another instance's,
+/// an instance handle or any other value is an error with a log line, and nothing is written.
+#[test]
+fn freed_foreign_and_made_up_fmu_states_are_refused() {
+    let f = loaded_bridge(b::VR_N_MODES, 1);
+    let s = f.get_state();
+    f.free_state(s);
+    let other = Fmu::new(BRIDGE_GUID);
+    let theirs = other.get_state();
+    let local = [0u8; 64];
+    for bad in [
+        s,
+        theirs,
+        f.c,
+        local.as_ptr() as fmi2FMUstate,
+        8 as fmi2FMUstate,
+    ] {
+        f.clear_log();
+        assert_eq!(f.set_state(bad), ERR);
+        assert!(
+            f.last_message().contains("not a live state"),
+            "{:?}",
+            f.lines()
+        );
+        let mut n = 12345usize;
+        assert_eq!({ fmi2SerializedFMUstateSize(f.c, bad, &mut n) }, ERR);
+        assert_eq!(n, 12345);
+        let mut buf = [1 as c_char; 8];
+        assert_eq!(
+            { fmi2SerializeFMUstate(f.c, bad, buf.as_mut_ptr(), buf.len()) },
+            ERR
+        );
+        assert_eq!(buf, [1; 8]);
+        let mut slot = bad;
+        assert_eq!({ fmi2FreeFMUstate(f.c, &mut slot) }, ERR);
+        assert_eq!({ fmi2GetFMUstate(f.c, &mut slot) }, ERR, "overwrite");
+        let bytes = f.serialize(f.get_state_kept());
+        assert_eq!(
+            {
+                fmi2DeSerializeFMUstate(
+                    f.c,
+                    bytes.as_ptr() as *const c_char,
+                    bytes.len(),
+                    &mut slot,
+                )
+            },
+            ERR,
+            "deserialize over"
+        );
+        assert_eq!(slot, bad, "the caller's pointer is left as it was");
+    }
+    assert_eq!(local, [0u8; 64]);
+    assert_eq!(f.state(), State::StepComplete);
+    assert_eq!(f.step(0.0, 0.01), OK);
+    assert_eq!(
+        other.set_state(theirs),
+        OK,
+        "still live in its own instance"
+    );
+    other.free_state(theirs);
+}
+
+/// fmi2FreeInstance frees the states the importer left (FMI 2.0: all memory allocated since
+/// fmi2Instantiate); the count of live states is bounded, with an error naming the limit.
+#[test]
+fn states_left_to_free_instance_are_freed_with_it_and_their_number_is_bounded() {
+    let f = Fmu::new(MOVING_FORCE_GUID);
+    f.init();
+    let max = vbi_cosim::fmi2::handles::MAX_LIVE;
+    let states: Vec<fmi2FMUstate> = (0..max - 1).map(|_| f.get_state()).collect();
+    assert_eq!(f.with(|i| i.live_states()), max - 1);
+    let last = f.get_state();
+    let mut s: fmi2FMUstate = ptr::null_mut();
+    assert_eq!({ fmi2GetFMUstate(f.c, &mut s) }, ERR);
     assert!(s.is_null());
+    assert!(
+        f.last_message().contains(&format!("{max} FMU states")),
+        "{}",
+        f.last_message()
+    );
+    f.free_state(last);
+    let again = f.get_state();
+    assert_eq!(f.set_state(states[123]), OK);
+    assert_eq!(f.set_state(again), OK);
+    fmi2FreeInstance(f.c);
+    let msg = f.last_message();
+    assert!(
+        msg.contains(&format!("freed with the {max} FMU state(s)")),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -583,26 +718,6 @@ fn bad_step_sizes_communication_points_and_stop_time_are_refused() {
     assert_eq!(h.exit(), OK);
     assert_eq!(h.step(0.0, 0.1), ERR, "time starts at startTime = 1");
     assert_eq!(h.step(1.0, 0.1), OK);
-}
-
-#[test]
-fn a_panic_inside_the_model_returns_error_and_leaves_a_usable_instance() {
-    common::quiet_test_hook_panics();
-    let f = Fmu::new(PANIC_TEST_GUID);
-    f.init();
-    assert_eq!(f.step(0.0, 0.01), ERR);
-    assert_eq!(f.state(), State::Error);
-    let msg = f.last_message();
-    assert!(msg.contains("panic") && msg.contains("fmi2DoStep"), "{msg}");
-    assert_eq!(f.step(0.0, 0.01), ERR);
-    assert!(f.last_message().contains("not allowed in state 'error'"));
-    assert!(
-        f.real(b::VR_MID_W).is_finite(),
-        "values stay readable in the error state"
-    );
-    assert_eq!({ fmi2Reset(f.c) }, OK);
-    f.init();
-    assert_eq!(f.step(0.0, 0.01), OK, "the hook fires once");
 }
 
 #[test]

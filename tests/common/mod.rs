@@ -138,11 +138,17 @@ impl Fmu {
         Fmu::try_new(guid, true).0.expect("instantiated")
     }
 
+    /// `f` on the instance behind the handle (found through the library's registry, as the
+    /// exports find it).
+    pub fn with<R>(&self, f: impl FnOnce(&mut Instance) -> R) -> R {
+        // SAFETY: the tests call one Fmu from one thread, and the reference ends with `f`.
+        f(unsafe { vbi_cosim::fmi2::handles::instance(self.c) }.expect("a live instance"))
+    }
     pub fn state(&self) -> State {
-        unsafe { (*(self.c as *const Instance)).state }
+        self.with(|i| i.state)
     }
     pub fn time(&self) -> f64 {
-        unsafe { (*(self.c as *const Instance)).time() }
+        self.with(|i| i.time())
     }
     pub fn lines(&self) -> Vec<Line> {
         self.sink.lines.lock().unwrap().clone()
@@ -248,6 +254,10 @@ impl Fmu {
         assert!(!s.is_null());
         s
     }
+    /// A new saved state that the test leaves to fmi2FreeInstance.
+    pub fn get_state_kept(&self) -> fmi2FMUstate {
+        self.get_state()
+    }
     pub fn set_state(&self, s: fmi2FMUstate) -> fmi2Status {
         {
             fmi2SetFMUstate(self.c, s)
@@ -288,25 +298,6 @@ impl Drop for Fmu {
     fn drop(&mut self) {
         fmi2FreeInstance(self.c);
     }
-}
-
-/// Silences the panic message of the injected test-hook panic (other panics print as usual).
-pub fn quiet_test_hook_panics() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let default = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            let msg = info
-                .payload()
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| info.payload().downcast_ref::<String>().cloned())
-                .unwrap_or_default();
-            if !msg.starts_with("test hook:") {
-                default(info);
-            }
-        }));
-    });
 }
 
 pub const OK: fmi2Status = fmi2Status::fmi2OK;

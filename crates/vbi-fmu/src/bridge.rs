@@ -462,7 +462,6 @@ pub struct BridgeFmu {
     x: InputPoly,
     vx: InputPoly,
     t: f64,
-    panic_armed: bool,
     /// The output values at the current communication point, computed at the first read after
     /// any change (set, step, restore) and reused by every further read.
     values: OnceCell<Values>,
@@ -492,7 +491,6 @@ impl BridgeFmu {
             x: InputPoly::new(0.0),
             vx: InputPoly::new(0.0),
             t: 0.0,
-            panic_armed: false,
             values: OnceCell::new(),
             acc: Cell::new(None),
             cache: OnceCell::new(),
@@ -778,10 +776,6 @@ impl Model for BridgeFmu {
     }
 
     fn do_step(&mut self, h: f64) -> Result<()> {
-        if self.panic_armed {
-            self.panic_armed = false;
-            panic!("test hook: panic injected in the Bridge's do_step");
-        }
         self.invalidate();
         let path = self.path();
         self.backend.advance(h, &path);
@@ -872,7 +866,6 @@ impl Model for BridgeFmu {
             x,
             vx,
             t: head[0],
-            panic_armed: false,
             values: OnceCell::new(),
             acc: Cell::new(None),
             cache: OnceCell::new(),
@@ -882,10 +875,6 @@ impl Model for BridgeFmu {
 
     fn reset(&mut self) {
         *self = BridgeFmu::new();
-    }
-
-    fn arm_panic(&mut self) {
-        self.panic_armed = true;
     }
 }
 

@@ -1,91 +1,161 @@
 //! The C ABI: every function of FMI 2.0 `fmi2Functions.h` for Co-Simulation (and the common ones).
 //!
-//! This is the only `extern "C"` module. Each function starts with a panic boundary
-//! (`catch_unwind` → fmi2Error), checks every pointer for NULL, turns pointers into slices, calls
-//! the safe [`Instance`] and converts its `Result` into an `fmi2Status`, here and only here.
-//! Outputs are written only when the call succeeds. Each is a plain `pub extern "C" fn` (C cannot
-//! honour Rust's `unsafe fn`); the body wraps the pointer handling in one `unsafe` block: non-NULL
-//! pointers must be valid for the given sizes, which the FMI 2.0 calling rules require of the caller.
+//! This is the only `extern "C"` module. Every export is a literal `#[no_mangle] pub extern "C"
+//! fn fmi2…` (cbindgen writes them into `include/vbi_cosim.h`) whose body is one [`ffi!`]: the
+//! macro gives each the same boundary, written once here:
+//! - the handle is checked against the registry of live instances ([`handles`]) before anything
+//!   is touched: NULL, freed, foreign or made-up handles return fmi2Error (fmi2FreeInstance
+//!   ignores them), and nothing they point to is read;
+//! - a panic is caught (`catch_unwind`): fmi2Error, a log line, and the instance goes to the
+//!   error state;
+//! - the state machine is checked ([`Func::allowed_in`]);
+//! - the safe [`Instance`] method's `Result` becomes an `fmi2Status`, here and only here, and an
+//!   error is logged through the importer's logger with the function's name.
+//!
+//! Every pointer is null-checked (`slice`, `slice_mut`, `out`, `c_str`) and outputs are written
+//! only when the call succeeds. C cannot honour Rust's `unsafe fn`, so the exports are plain
+//! `extern "C" fn`s and the macro holds the one `unsafe` block, with its reasoning.
 
-// not_unsafe_ptr_arg_deref: the exports take raw pointers by the FMI 2.0 C signatures; each is
-// null-checked before use (see `slice`, `out_ptr`, `instance`).
+// non_snake_case: the FMI names. not_unsafe_ptr_arg_deref: the exports take raw pointers by the
+// FMI 2.0 C signatures (see the SAFETY note of `ffi!`). macro_metavars_in_unsafe: `ffi!` exists to
+// grant the exports' bodies the one unsafe context whose reasoning it documents.
 #![allow(
     non_snake_case,
     clippy::missing_safety_doc,
-    clippy::not_unsafe_ptr_arg_deref
+    clippy::not_unsafe_ptr_arg_deref,
+    clippy::macro_metavars_in_unsafe
 )]
 
-use std::ffi::{c_char, c_int, CStr, CString};
+use std::any::Any;
+use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::ptr;
+use std::ptr::{self, NonNull};
 
-use crate::fmustate::{SavedState, LIVE_TAG};
-use crate::instance::{Instance, INSTANCE_TAG};
+use crate::handles;
+use crate::instance::Instance;
 use crate::state_machine::{Func, State};
 use crate::types::*;
 use vbi_core::{Error, Result};
 
-fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = p.downcast_ref::<&str>() {
-        s.to_string()
-    } else if let Some(s) = p.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic".into()
+/// The body of an export, inside the one boundary of this module.
+///
+/// - `ffi!(c, Func, |inst| body)`: a function on an instance. `body` returns `Result<()>` (OK)
+///   or `Result<fmi2Status>`; see [`on_instance`].
+/// - `ffi!(guarded on_panic, body)`: fmi2Instantiate (no instance to check yet); `on_panic` is
+///   returned if `body` panics.
+///
+/// SAFETY (of every export): the FMI 2.0 calling rules (section 2.1) oblige the caller to pass,
+/// with every non-NULL pointer argument, memory valid for the element count it passes with it
+/// (and NUL-terminated strings), and not to call one instance from two threads at once. The
+/// bodies null-check each pointer before turning it into a reference or slice (`slice`,
+/// `slice_mut`, `out`, `c_str`), and never dereference a handle: [`on_instance`] looks it up in
+/// the registry, which hands out the one `&mut Instance` of the call.
+macro_rules! ffi {
+    (guarded $on_panic:expr, $body:expr) => {{
+        // SAFETY: see the macro's documentation.
+        unsafe { guarded($on_panic, || $body) }
+    }};
+    ($c:expr, $func:ident, |$inst:ident| $body:expr) => {{
+        // SAFETY: see the macro's documentation.
+        unsafe { on_instance($c, Func::$func, |$inst: &mut Instance| $body) }
+    }};
+}
+
+/// What a body may return: `()` is fmi2OK, or a status of its own (fmi2Discard).
+trait Outcome {
+    fn status(self) -> fmi2Status;
+}
+
+impl Outcome for () {
+    #[inline]
+    fn status(self) -> fmi2Status {
+        fmi2Status::fmi2OK
     }
 }
 
-/// The instance behind `c`, or None for NULL or a pointer that is not a live instance.
-unsafe fn instance<'a>(c: fmi2Component) -> Option<&'a mut Instance> {
-    if c.is_null() {
-        return None;
+impl Outcome for fmi2Status {
+    #[inline]
+    fn status(self) -> fmi2Status {
+        self
     }
-    let inst = &mut *(c as *mut Instance);
-    (inst.tag == INSTANCE_TAG).then_some(inst)
 }
 
-/// The panic boundary and status conversion around one call on an instance.
-unsafe fn call(
+/// Runs `f`, returning `on_panic` if it panics.
+#[inline]
+fn guarded<R>(on_panic: R, f: impl FnOnce() -> R) -> R {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or(on_panic)
+}
+
+/// One call on the instance behind `c`: registry check, panic boundary, log of the call, state
+/// machine check, then `body`, whose `Result` becomes the status (an error is logged).
+///
+/// # Safety
+/// No other reference to the instance may be alive during the call (FMI 2.0: one instance is
+/// never called from two threads at once).
+#[inline]
+unsafe fn on_instance<R: Outcome>(
     c: fmi2Component,
     func: Func,
-    body: impl FnOnce(&mut Instance) -> Result<fmi2Status>,
+    body: impl FnOnce(&mut Instance) -> Result<R>,
 ) -> fmi2Status {
-    let r = catch_unwind(AssertUnwindSafe(|| {
-        let Some(inst) = instance(c) else {
-            return fmi2Status::fmi2Error;
-        };
-        inst.call(func);
-        if let Err(e) = inst.check_state(func) {
-            inst.log_error(&e.to_string());
-            return fmi2Status::fmi2Error;
-        }
-        match body(inst) {
-            Ok(s) => s,
-            Err(e) => {
-                inst.log_error(&format!("{}: {e}", func.name()));
-                fmi2Status::fmi2Error
-            }
-        }
-    }));
-    match r {
+    let Some(p) = handles::lookup(c) else {
+        return fmi2Status::fmi2Error;
+    };
+    match catch_unwind(AssertUnwindSafe(|| run(&mut *p.as_ptr(), func, body))) {
         Ok(s) => s,
-        Err(p) => {
-            let msg = panic_message(p.as_ref());
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                if let Some(inst) = instance(c) {
-                    inst.state = State::Error;
-                    inst.log_error(&format!(
-                        "{}: internal error (panic: {msg}); the instance is now in the error state",
-                        func.name()
-                    ));
-                }
-            }));
+        Err(payload) => after_panic(p, func, payload.as_ref()),
+    }
+}
+
+#[inline]
+fn run<R: Outcome>(
+    inst: &mut Instance,
+    func: Func,
+    body: impl FnOnce(&mut Instance) -> Result<R>,
+) -> fmi2Status {
+    inst.call(func);
+    if let Err(e) = inst.check_state(func) {
+        inst.log_error(&e.to_string());
+        return fmi2Status::fmi2Error;
+    }
+    match body(inst) {
+        Ok(r) => r.status(),
+        Err(e) => {
+            inst.log_error(&format!("{}: {e}", func.name()));
             fmi2Status::fmi2Error
         }
     }
 }
 
+/// A panic inside a call: the instance goes to the error state, with a log line.
+///
+/// # Safety
+/// As [`on_instance`]; the reference made there is gone (its closure unwound).
+#[cold]
+#[inline(never)]
+unsafe fn after_panic(p: NonNull<Instance>, func: Func, payload: &(dyn Any + Send)) -> fmi2Status {
+    let msg = if let Some(s) = payload.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".into()
+    };
+    guarded((), || {
+        let inst = &mut *p.as_ptr();
+        inst.state = State::Error;
+        inst.log_error(&format!(
+            "{}: internal error (panic: {msg}); the instance is now in the error state",
+            func.name()
+        ));
+    });
+    fmi2Status::fmi2Error
+}
+
 /// A slice from a C array; NULL is allowed only for an empty array.
+///
+/// # Safety
+/// A non-NULL `p` points to `n` valid elements (the FMI calling rules).
 #[inline]
 unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T]> {
     if n == 0 {
@@ -97,6 +167,10 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T]> {
     Ok(std::slice::from_raw_parts(p, n))
 }
 
+/// [`slice`] for an output array.
+///
+/// # Safety
+/// As [`slice`], writable.
 #[inline]
 unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T]> {
     if n == 0 {
@@ -117,21 +191,22 @@ fn bad_array(null: bool, n: usize, what: &str) -> Error {
     }
 }
 
-unsafe fn out_ptr<'a, T>(p: *mut T, what: &str) -> Result<&'a mut T> {
+/// An out-parameter.
+///
+/// # Safety
+/// A non-NULL `p` is valid for writes.
+#[inline]
+unsafe fn out<'a, T>(p: *mut T, what: &str) -> Result<&'a mut T> {
     p.as_mut()
         .ok_or_else(|| Error::Fmi(format!("{what} is NULL")))
 }
 
-unsafe fn saved<'a>(s: fmi2FMUstate) -> Result<&'a mut SavedState> {
-    let st = (s as *mut SavedState)
-        .as_mut()
-        .ok_or_else(|| Error::Fmi("FMUstate is NULL".into()))?;
-    if st.tag != LIVE_TAG {
-        return Err(Error::Fmi(
-            "FMUstate is not a live state of this library".into(),
-        ));
-    }
-    Ok(st)
+/// A C string argument (None for NULL).
+///
+/// # Safety
+/// A non-NULL `p` is a NUL-terminated string.
+unsafe fn c_str(p: fmi2String) -> Option<String> {
+    (!p.is_null()).then(|| CStr::from_ptr(p).to_string_lossy().into_owned())
 }
 
 fn unsupported(what: &str) -> Error {
@@ -161,101 +236,87 @@ pub extern "C" fn fmi2SetDebugLogging(
     nCategories: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetDebugLogging, |inst| {
-            let cats = slice(categories, nCategories, "categories")?;
-            let mut names = Vec::with_capacity(cats.len());
-            for &p in cats {
-                if p.is_null() {
-                    return Err(Error::Fmi("a category name is NULL".into()));
-                }
-                names.push(CStr::from_ptr(p).to_string_lossy().into_owned());
-            }
-            inst.set_debug_logging(loggingOn != fmi2False, &names)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SetDebugLogging, |inst| {
+        let mut names = Vec::new();
+        for &p in slice(categories, nCategories, "categories")? {
+            names.push(c_str(p).ok_or_else(|| Error::Fmi("a category name is NULL".into()))?);
+        }
+        inst.set_debug_logging(loggingOn != fmi2False, &names)
+    })
 }
 
-/// Creates an instance of the model whose GUID is `fmuGUID` (Bridge, Vehicle or MovingForce);
-/// NULL on any error (logged through the callback when there is one).
+/// Creates an instance of the model whose GUID is `fmuGUID`; NULL on any error (logged through
+/// the callback when there is one). A binary named after a model (`Bridge.so` in Bridge.fmu)
+/// serves only that model's GUIDs; `libvbi_fmu.so` serves every model. The handle is an opaque
+/// token of the library's registry of live instances, not a pointer.
 #[no_mangle]
 pub extern "C" fn fmi2Instantiate(
     instanceName: fmi2String,
-    fmuType: c_int,
+    fmuType: fmi2Type,
     fmuGUID: fmi2String,
     fmuResourceLocation: fmi2String,
     functions: *const fmi2CallbackFunctions,
     visible: fmi2Boolean,
     loggingOn: fmi2Boolean,
 ) -> fmi2Component {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        let r = catch_unwind(AssertUnwindSafe(|| {
-            let _ = (fmuResourceLocation, visible);
-            let Some(cb) = functions.as_ref() else {
-                return ptr::null_mut();
-            };
-            let name = if instanceName.is_null() {
-                None
-            } else {
-                Some(CStr::from_ptr(instanceName).to_string_lossy().into_owned())
-            };
-            let log_name =
-                CString::new(name.clone().unwrap_or_else(|| "?".into()).replace('\0', ""))
-                    .unwrap_or_default();
-            let Some(logger) = Logger::new(cb.logger, cb.componentEnvironment, log_name) else {
-                return ptr::null_mut();
-            };
-            let fail = |msg: &str| {
-                logger.log(
-                    fmi2Status::fmi2Error,
-                    "logStatusError",
-                    &format!("fmi2Instantiate: {msg}"),
-                );
-                ptr::null_mut()
-            };
-            match &name {
-                None => return fail("instanceName is NULL"),
-                Some(n) if n.is_empty() => return fail("instanceName is empty"),
-                _ => {}
-            }
-            if fmuType != fmi2CoSimulation {
-                return fail(&format!(
-                "fmuType {fmuType} is not supported: these FMUs are Co-Simulation only (fmi2CoSimulation = 1)"
-            ));
-            }
-            if fmuGUID.is_null() {
-                return fail("fmuGUID is NULL");
-            }
-            let guid = CStr::from_ptr(fmuGUID).to_string_lossy().into_owned();
-            match Instance::new(&guid, logger, loggingOn != fmi2False) {
-                Ok(inst) => Box::into_raw(Box::new(inst)) as fmi2Component,
-                Err(_) => ptr::null_mut(),
-            }
-        }));
-        r.unwrap_or(ptr::null_mut())
+    let _ = (fmuResourceLocation, visible);
+    ffi!(
+        guarded ptr::null_mut(),
+        instantiate(instanceName, fmuType, fmuGUID, functions, loggingOn)
+    )
+}
+
+/// fmi2Instantiate with its pointers read: the logger first (without one nothing can be
+/// reported), then the instance, registered.
+///
+/// # Safety
+/// Non-NULL pointers are valid (the FMI calling rules).
+unsafe fn instantiate(
+    name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let Some(cb) = functions.as_ref() else {
+        return ptr::null_mut();
+    };
+    let name = c_str(name);
+    let log_name =
+        CString::new(name.as_deref().unwrap_or("?").replace('\0', "")).unwrap_or_default();
+    let Some(logger) = Logger::new(cb.logger, cb.componentEnvironment, log_name) else {
+        return ptr::null_mut();
+    };
+    let guid = c_str(guid);
+    let Ok(inst) = Instance::instantiate(
+        name.as_deref(),
+        fmu_type,
+        guid.as_deref(),
+        logger,
+        logging_on != fmi2False,
+    ) else {
+        return ptr::null_mut();
+    };
+    match handles::insert(inst) {
+        Ok(c) => c,
+        Err((inst, e)) => {
+            inst.log_error(&format!("fmi2Instantiate: {e}"));
+            ptr::null_mut()
+        }
     }
 }
 
-/// Frees an instance (NULL is ignored).
+/// Frees an instance with the FMU states it still holds. NULL, an already freed or a foreign
+/// handle is ignored.
 #[no_mangle]
 pub extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        let _ = catch_unwind(AssertUnwindSafe(|| {
-            if let Some(inst) = instance(c) {
-                inst.call(Func::FreeInstance);
-                inst.event("fmi2FreeInstance: instance freed");
-                inst.tag = 0;
-                drop(Box::from_raw(c as *mut Instance));
-            }
-        }));
-    }
+    // No unsafe here: the registry only compares `c` with its slots.
+    guarded((), || {
+        if let Some(inst) = handles::remove(c) {
+            inst.call(Func::FreeInstance);
+            inst.free_event();
+        }
+    })
 }
 
 #[no_mangle]
@@ -267,66 +328,33 @@ pub extern "C" fn fmi2SetupExperiment(
     stopTimeDefined: fmi2Boolean,
     stopTime: fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetupExperiment, |inst| {
-            inst.setup_experiment(
-                (toleranceDefined != fmi2False).then_some(tolerance),
-                startTime,
-                (stopTimeDefined != fmi2False).then_some(stopTime),
-            )?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SetupExperiment, |inst| inst.setup_experiment(
+        (toleranceDefined != fmi2False).then_some(tolerance),
+        startTime,
+        (stopTimeDefined != fmi2False).then_some(stopTime),
+    ))
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::EnterInitializationMode, |inst| {
-            inst.enter_initialization_mode()?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, EnterInitializationMode, |inst| inst
+        .enter_initialization_mode())
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::ExitInitializationMode, |inst| {
-            inst.exit_initialization_mode()?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, ExitInitializationMode, |inst| inst
+        .exit_initialization_mode())
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::Terminate, |inst| {
-            inst.terminate()?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, Terminate, |inst| inst.terminate())
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::Reset, |inst| {
-            inst.reset()?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, Reset, |inst| inst.reset())
 }
 
 #[no_mangle]
@@ -336,16 +364,10 @@ pub extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetReal, |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let out = slice_mut(value, nvr, "value[]")?;
-            inst.get_real(vrs, out)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, GetReal, |inst| inst.get_real(
+        slice(vr, nvr, "vr[]")?,
+        slice_mut(value, nvr, "value[]")?
+    ))
 }
 
 #[no_mangle]
@@ -355,16 +377,10 @@ pub extern "C" fn fmi2GetInteger(
     nvr: usize,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetInteger, |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let out = slice_mut(value, nvr, "value[]")?;
-            inst.get_integer(vrs, out)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, GetInteger, |inst| inst.get_integer(
+        slice(vr, nvr, "vr[]")?,
+        slice_mut(value, nvr, "value[]")?
+    ))
 }
 
 #[no_mangle]
@@ -374,14 +390,8 @@ pub extern "C" fn fmi2GetBoolean(
     nvr: usize,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetBoolean, |_| {
-            let _ = (vr, nvr, value);
-            Err(unsupported("Boolean"))
-        })
-    }
+    let _ = (vr, nvr, value);
+    ffi!(c, GetBoolean, |_inst| Err::<(), _>(unsupported("Boolean")))
 }
 
 #[no_mangle]
@@ -391,14 +401,8 @@ pub extern "C" fn fmi2GetString(
     nvr: usize,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetString, |_| {
-            let _ = (vr, nvr, value);
-            Err(unsupported("String"))
-        })
-    }
+    let _ = (vr, nvr, value);
+    ffi!(c, GetString, |_inst| Err::<(), _>(unsupported("String")))
 }
 
 #[no_mangle]
@@ -408,16 +412,10 @@ pub extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetReal, |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let vals = slice(value, nvr, "value[]")?;
-            inst.set_real(vrs, vals)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SetReal, |inst| inst.set_real(
+        slice(vr, nvr, "vr[]")?,
+        slice(value, nvr, "value[]")?
+    ))
 }
 
 #[no_mangle]
@@ -427,16 +425,10 @@ pub extern "C" fn fmi2SetInteger(
     nvr: usize,
     value: *const fmi2Integer,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetInteger, |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let vals = slice(value, nvr, "value[]")?;
-            inst.set_integer(vrs, vals)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SetInteger, |inst| inst.set_integer(
+        slice(vr, nvr, "vr[]")?,
+        slice(value, nvr, "value[]")?
+    ))
 }
 
 #[no_mangle]
@@ -446,14 +438,8 @@ pub extern "C" fn fmi2SetBoolean(
     nvr: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetBoolean, |_| {
-            let _ = (vr, nvr, value);
-            Err(unsupported("Boolean"))
-        })
-    }
+    let _ = (vr, nvr, value);
+    ffi!(c, SetBoolean, |_inst| Err::<(), _>(unsupported("Boolean")))
 }
 
 #[no_mangle]
@@ -463,68 +449,39 @@ pub extern "C" fn fmi2SetString(
     nvr: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetString, |_| {
-            let _ = (vr, nvr, value);
-            Err(unsupported("String"))
-        })
-    }
+    let _ = (vr, nvr, value);
+    ffi!(c, SetString, |_inst| Err::<(), _>(unsupported("String")))
 }
 
-/// Saves the instance's state into `*FMUstate` (a new state when `*FMUstate` is NULL, else the
-/// existing one is overwritten).
+/// Saves the instance's state into `*FMUstate`: a new state when `*FMUstate` is NULL, else the
+/// live state it names is overwritten. The instance owns its states: those not freed with
+/// fmi2FreeFMUstate are freed by fmi2FreeInstance.
 #[no_mangle]
 pub extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetFMUstate, |inst| {
-            let slot = out_ptr(FMUstate, "FMUstate")?;
-            let snap = inst.snapshot();
-            if slot.is_null() {
-                *slot = Box::into_raw(Box::new(SavedState::new(snap))) as fmi2FMUstate;
-            } else {
-                saved(*slot)?.snapshot = snap;
-            }
-            inst.event(&format!("FMU state saved at t = {} s", inst.time()));
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, GetFMUstate, |inst| {
+        let slot = out(FMUstate, "FMUstate")?;
+        *slot = inst.save_state(*slot)?;
+        Ok(())
+    })
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetFMUstate, |inst| {
-            let s = saved(FMUstate)?;
-            inst.restore(&s.snapshot.clone())?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SetFMUstate, |inst| inst.restore_state(FMUstate))
 }
 
-/// Frees `*FMUstate` and sets it to NULL (a NULL `*FMUstate` is a no-op).
+/// Frees `*FMUstate` and sets it to NULL (a NULL `*FMUstate` is a no-op; a state that is not a
+/// live state of this instance is an error).
 #[no_mangle]
 pub extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::FreeFMUstate, |_| {
-            let slot = out_ptr(FMUstate, "FMUstate")?;
-            if slot.is_null() {
-                return Ok(fmi2Status::fmi2OK);
-            }
-            let s = saved(*slot)?;
-            s.tag = 0;
-            drop(Box::from_raw(*slot as *mut SavedState));
+    ffi!(c, FreeFMUstate, |inst| {
+        let slot = out(FMUstate, "FMUstate")?;
+        if !slot.is_null() {
+            inst.free_state(*slot)?;
             *slot = ptr::null_mut();
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+        }
+        Ok(())
+    })
 }
 
 #[no_mangle]
@@ -533,16 +490,11 @@ pub extern "C" fn fmi2SerializedFMUstateSize(
     FMUstate: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SerializedFMUstateSize, |inst| {
-            let s = saved(FMUstate)?;
-            let out = out_ptr(size, "size")?;
-            *out = inst.serialize(&s.snapshot)?.len();
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SerializedFMUstateSize, |inst| {
+        let n = inst.serialize_state(FMUstate)?.len();
+        *out(size, "size")? = n;
+        Ok(())
+    })
 }
 
 #[no_mangle]
@@ -552,25 +504,22 @@ pub extern "C" fn fmi2SerializeFMUstate(
     serializedState: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SerializeFMUstate, |inst| {
-            let s = saved(FMUstate)?;
-            let bytes = inst.serialize(&s.snapshot)?;
-            if size < bytes.len() {
-                return Err(Error::Fmi(format!(
-                    "buffer of {size} bytes is too small, {} needed (fmi2SerializedFMUstateSize)",
-                    bytes.len()
-                )));
-            }
-            let out = slice_mut(serializedState as *mut u8, bytes.len(), "serializedState")?;
-            out.copy_from_slice(&bytes);
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SerializeFMUstate, |inst| {
+        let bytes = inst.serialize_state(FMUstate)?;
+        if size < bytes.len() {
+            return Err(Error::Fmi(format!(
+                "buffer of {size} bytes is too small, {} needed (fmi2SerializedFMUstateSize)",
+                bytes.len()
+            )));
+        }
+        slice_mut(serializedState as *mut u8, bytes.len(), "serializedState")?
+            .copy_from_slice(&bytes);
+        Ok(())
+    })
 }
 
+/// A state from bytes of fmi2SerializeFMUstate, into `*FMUstate` (a new state when NULL, else
+/// the live state it names is overwritten).
 #[no_mangle]
 pub extern "C" fn fmi2DeSerializeFMUstate(
     c: fmi2Component,
@@ -578,21 +527,12 @@ pub extern "C" fn fmi2DeSerializeFMUstate(
     size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::DeSerializeFMUstate, |inst| {
-            let slot = out_ptr(FMUstate, "FMUstate")?;
-            let bytes = slice(serializedState as *const u8, size, "serializedState")?;
-            let snap = inst.deserialize(bytes)?;
-            if slot.is_null() {
-                *slot = Box::into_raw(Box::new(SavedState::new(snap))) as fmi2FMUstate;
-            } else {
-                saved(*slot)?.snapshot = snap;
-            }
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, DeSerializeFMUstate, |inst| {
+        let slot = out(FMUstate, "FMUstate")?;
+        let bytes = slice(serializedState as *const u8, size, "serializedState")?;
+        *slot = inst.deserialize_state(bytes, *slot)?;
+        Ok(())
+    })
 }
 
 /// Not provided (`providesDirectionalDerivative="false"`): fmi2Error with a log message.
@@ -606,23 +546,17 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
     dvKnown: *const fmi2Real,
     dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetDirectionalDerivative, |_| {
-            let _ = (
-                vUnknown_ref,
-                nUnknown,
-                vKnown_ref,
-                nKnown,
-                dvKnown,
-                dvUnknown,
-            );
-            Err(Error::Fmi(
-                "not provided by these FMUs (providesDirectionalDerivative = false)".into(),
-            ))
-        })
-    }
+    let _ = (
+        vUnknown_ref,
+        nUnknown,
+        vKnown_ref,
+        nKnown,
+        dvKnown,
+        dvUnknown,
+    );
+    ffi!(c, GetDirectionalDerivative, |_inst| Err::<(), _>(
+        Error::Fmi("not provided by these FMUs (providesDirectionalDerivative = false)".into())
+    ))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -637,17 +571,12 @@ pub extern "C" fn fmi2SetRealInputDerivatives(
     order: *const fmi2Integer,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::SetRealInputDerivatives, |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let ord = slice(order, nvr, "order[]")?;
-            let vals = slice(value, nvr, "value[]")?;
-            inst.set_input_derivatives(vrs, ord, vals)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, SetRealInputDerivatives, |inst| inst
+        .set_input_derivatives(
+            slice(vr, nvr, "vr[]")?,
+            slice(order, nvr, "order[]")?,
+            slice(value, nvr, "value[]")?
+        ))
 }
 
 #[no_mangle]
@@ -658,17 +587,12 @@ pub extern "C" fn fmi2GetRealOutputDerivatives(
     order: *const fmi2Integer,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetRealOutputDerivatives, |inst| {
-            let vrs = slice(vr, nvr, "vr[]")?;
-            let ord = slice(order, nvr, "order[]")?;
-            let out = slice_mut(value, nvr, "value[]")?;
-            inst.get_output_derivatives(vrs, ord, out)?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, GetRealOutputDerivatives, |inst| inst
+        .get_output_derivatives(
+            slice(vr, nvr, "vr[]")?,
+            slice(order, nvr, "order[]")?,
+            slice_mut(value, nvr, "value[]")?
+        ))
 }
 
 #[no_mangle]
@@ -678,143 +602,229 @@ pub extern "C" fn fmi2DoStep(
     communicationStepSize: fmi2Real,
     noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::DoStep, |inst| {
-            inst.do_step(
-                currentCommunicationPoint,
-                communicationStepSize,
-                noSetFMUStatePriorToCurrentPoint != fmi2False,
-            )?;
-            Ok(fmi2Status::fmi2OK)
-        })
-    }
+    ffi!(c, DoStep, |inst| inst.do_step(
+        currentCommunicationPoint,
+        communicationStepSize,
+        noSetFMUStatePriorToCurrentPoint != fmi2False,
+    ))
 }
 
 /// Steps are synchronous, so there is never a step to cancel: fmi2Error with a log message.
 #[no_mangle]
 pub extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::CancelStep, |_| {
-            Err(Error::Fmi("no asynchronous step to cancel".into()))
-        })
-    }
+    ffi!(c, CancelStep, |_inst| Err::<(), _>(Error::Fmi(
+        "no asynchronous step to cancel".into()
+    )))
+}
+
+/// A status kind that these FMUs do not provide: fmi2Discard with a log line, as the standard
+/// asks (nothing is written).
+fn not_available(inst: &Instance, func: Func, s: fmi2StatusKind) -> fmi2Status {
+    inst.log(
+        fmi2Status::fmi2Discard,
+        "logStatusDiscard",
+        &format!(
+            "{}: status kind {s} is not available (steps are synchronous)",
+            func.name()
+        ),
+    );
+    fmi2Status::fmi2Discard
 }
 
 /// `fmi2DoStepStatus` and `fmi2PendingStatus` are not available (steps never return
-/// fmi2Pending): fmi2Discard, as the standard asks.
+/// fmi2Pending): fmi2Discard.
 #[no_mangle]
-pub extern "C" fn fmi2GetStatus(c: fmi2Component, s: c_int, value: *mut fmi2Status) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetStatus, |inst| {
-            let _ = out_ptr(value, "value")?;
-            inst.log(
-                fmi2Status::fmi2Discard,
-                "logStatusDiscard",
-                &format!("fmi2GetStatus: status kind {s} is not available (steps are synchronous)"),
-            );
-            Ok(fmi2Status::fmi2Discard)
-        })
-    }
+pub extern "C" fn fmi2GetStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
+    ffi!(c, GetStatus, |inst| {
+        out(value, "value")?;
+        Ok(not_available(inst, Func::GetStatus, s))
+    })
 }
 
 /// `fmi2LastSuccessfulTime`: the FMU's current time.
 #[no_mangle]
 pub extern "C" fn fmi2GetRealStatus(
     c: fmi2Component,
-    s: c_int,
+    s: fmi2StatusKind,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetRealStatus, |inst| {
-            let out = out_ptr(value, "value")?;
-            if s == fmi2LastSuccessfulTime {
-                *out = inst.time();
-                Ok(fmi2Status::fmi2OK)
-            } else {
-                inst.log(
-                    fmi2Status::fmi2Discard,
-                    "logStatusDiscard",
-                    &format!("fmi2GetRealStatus: status kind {s} is not available"),
-                );
-                Ok(fmi2Status::fmi2Discard)
-            }
-        })
-    }
+    ffi!(c, GetRealStatus, |inst| {
+        let v = out(value, "value")?;
+        if s != fmi2LastSuccessfulTime {
+            return Ok(not_available(inst, Func::GetRealStatus, s));
+        }
+        *v = inst.time();
+        Ok(fmi2Status::fmi2OK)
+    })
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2GetIntegerStatus(
     c: fmi2Component,
-    s: c_int,
+    s: fmi2StatusKind,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetIntegerStatus, |inst| {
-            let _ = out_ptr(value, "value")?;
-            inst.log(
-                fmi2Status::fmi2Discard,
-                "logStatusDiscard",
-                &format!("fmi2GetIntegerStatus: status kind {s} is not available"),
-            );
-            Ok(fmi2Status::fmi2Discard)
-        })
-    }
+    ffi!(c, GetIntegerStatus, |inst| {
+        out(value, "value")?;
+        Ok(not_available(inst, Func::GetIntegerStatus, s))
+    })
 }
 
 /// `fmi2Terminated`: false (these FMUs never ask to end the simulation).
 #[no_mangle]
 pub extern "C" fn fmi2GetBooleanStatus(
     c: fmi2Component,
-    s: c_int,
+    s: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetBooleanStatus, |inst| {
-            let out = out_ptr(value, "value")?;
-            if s == fmi2Terminated {
-                *out = fmi2False;
-                Ok(fmi2Status::fmi2OK)
-            } else {
-                inst.log(
-                    fmi2Status::fmi2Discard,
-                    "logStatusDiscard",
-                    &format!("fmi2GetBooleanStatus: status kind {s} is not available"),
-                );
-                Ok(fmi2Status::fmi2Discard)
-            }
-        })
-    }
+    ffi!(c, GetBooleanStatus, |inst| {
+        let v = out(value, "value")?;
+        if s != fmi2Terminated {
+            return Ok(not_available(inst, Func::GetBooleanStatus, s));
+        }
+        *v = fmi2False;
+        Ok(fmi2Status::fmi2OK)
+    })
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2GetStringStatus(
     c: fmi2Component,
-    s: c_int,
+    s: fmi2StatusKind,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    // SAFETY: pointers come from the C caller; `call` and the slice helpers null-check them and
-    // the caller guarantees non-NULL ones are valid for the given sizes (FMI 2.0 calling rules).
-    unsafe {
-        call(c, Func::GetStringStatus, |inst| {
-            let _ = out_ptr(value, "value")?;
-            inst.log(
-                fmi2Status::fmi2Discard,
-                "logStatusDiscard",
-                &format!("fmi2GetStringStatus: status kind {s} is not available"),
-            );
-            Ok(fmi2Status::fmi2Discard)
-        })
+    ffi!(c, GetStringStatus, |inst| {
+        out(value, "value")?;
+        Ok(not_available(inst, Func::GetStringStatus, s))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bridge::VR_MID_W;
+    use std::sync::Mutex;
+
+    /// The messages logged to one test (its component environment).
+    type Log = Mutex<Vec<String>>;
+
+    type FixedLogger = unsafe extern "C" fn(
+        fmi2ComponentEnvironment,
+        fmi2String,
+        fmi2Status,
+        fmi2String,
+        fmi2String,
+        *const c_char,
+    );
+
+    type VariadicLogger = unsafe extern "C" fn(
+        fmi2ComponentEnvironment,
+        fmi2String,
+        fmi2Status,
+        fmi2String,
+        fmi2String,
+        ...
+    );
+
+    /// Records the message; the library always logs `"%s", message`.
+    unsafe extern "C" fn record(
+        env: fmi2ComponentEnvironment,
+        _name: fmi2String,
+        _status: fmi2Status,
+        _category: fmi2String,
+        _format: fmi2String,
+        message: *const c_char,
+    ) {
+        let log = &*(env as *const Log);
+        let msg = CStr::from_ptr(message).to_string_lossy().into_owned();
+        log.lock().unwrap().push(msg);
+    }
+
+    fn callbacks(log: &Log) -> fmi2CallbackFunctions {
+        // SAFETY: the library's messages are `"%s", message`, and on x86-64 and AArch64 Linux a
+        // variadic call passes those fixed arguments as a non-variadic callee reads them (as in
+        // tests/common/mod.rs).
+        let logger =
+            unsafe { std::mem::transmute::<FixedLogger, VariadicLogger>(record as FixedLogger) };
+        fmi2CallbackFunctions {
+            logger: Some(logger),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: log as *const Log as *mut _,
+        }
+    }
+
+    /// Hides the message of the injected panic (other panics print as usual).
+    fn quiet_test_hook_panics() {
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            let default = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                let hook = info
+                    .payload()
+                    .downcast_ref::<&str>()
+                    .is_some_and(|s| s.starts_with("test hook:"));
+                if !hook {
+                    default(info);
+                }
+            }));
+        });
+    }
+
+    #[test]
+    fn a_panic_inside_a_call_returns_error_and_leaves_a_usable_instance() {
+        quiet_test_hook_panics();
+        let log = Log::default();
+        let cb = callbacks(&log);
+        let guid = CString::new(crate::BRIDGE_GUID).unwrap();
+        let c = fmi2Instantiate(
+            c"t".as_ptr(),
+            fmi2CoSimulation,
+            guid.as_ptr(),
+            ptr::null(),
+            &cb,
+            fmi2False,
+            fmi2False,
+        );
+        assert!(!c.is_null());
+        let ok = fmi2Status::fmi2OK;
+        let err = fmi2Status::fmi2Error;
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), ok);
+        assert_eq!(fmi2EnterInitializationMode(c), ok);
+        assert_eq!(fmi2ExitInitializationMode(c), ok);
+        let state = || unsafe { handles::instance(c) }.unwrap().state;
+        unsafe { handles::instance(c) }
+            .unwrap()
+            .panic_in_next_step();
+        assert_eq!(fmi2DoStep(c, 0.0, 0.01, fmi2False), err);
+        assert_eq!(state(), State::Error);
+        let last = || log.lock().unwrap().last().cloned().unwrap_or_default();
+        let msg = last();
+        assert!(msg.contains("panic") && msg.contains("fmi2DoStep"), "{msg}");
+        assert!(msg.contains("test hook"), "{msg}");
+        assert_eq!(fmi2DoStep(c, 0.0, 0.01, fmi2False), err);
+        assert!(
+            last().contains("not allowed in state 'error'"),
+            "{}",
+            last()
+        );
+        let mut w = [f64::NAN];
+        assert_eq!(fmi2GetReal(c, [VR_MID_W].as_ptr(), 1, w.as_mut_ptr()), ok);
+        assert!(w[0].is_finite(), "values stay readable in the error state");
+        assert_eq!(fmi2Reset(c), ok);
+        assert_eq!(fmi2EnterInitializationMode(c), ok);
+        assert_eq!(fmi2ExitInitializationMode(c), ok);
+        assert_eq!(
+            fmi2DoStep(c, 0.0, 0.01, fmi2False),
+            ok,
+            "the hook fires once"
+        );
+        fmi2FreeInstance(c);
+        assert_eq!(fmi2DoStep(c, 0.01, 0.01, fmi2False), err, "freed");
     }
 }

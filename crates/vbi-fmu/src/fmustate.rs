@@ -2,7 +2,9 @@
 //! form (magic, format version, model GUID, payload length, serde payload, CRC32 of all before).
 //!
 //! Reals are stored as their IEEE-754 bit patterns, so a restored state continues bit-identically.
-//! Corrupted, truncated or foreign bytes are refused with an error (then fmi2Error).
+//! Corrupted, truncated or foreign bytes are refused with an error (then fmi2Error). In memory, an
+//! instance keeps its snapshots in its [`crate::handles::StateTable`]; an `fmi2FMUstate` is a
+//! token of that table.
 
 use serde::{Deserialize, Serialize};
 
@@ -14,9 +16,6 @@ use vbi_core::{Error, Result};
 pub const MAGIC: &[u8; 8] = b"VBIFMUS\0";
 /// Format version of the serialized state.
 pub const VERSION: u32 = 1;
-/// Tag of a live in-memory state (guards against a foreign pointer mix-up).
-pub const LIVE_TAG: u64 = 0x5642_4953_5441_5445;
-
 /// Everything an instance needs to continue from a saved point.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
@@ -25,22 +24,6 @@ pub struct Snapshot {
     #[serde(with = "opt_f64_bits")]
     pub stop_time: Option<f64>,
     pub model: ModelSnapshot,
-}
-
-/// What an `fmi2FMUstate` points to.
-#[derive(Clone, Debug)]
-pub struct SavedState {
-    pub tag: u64,
-    pub snapshot: Snapshot,
-}
-
-impl SavedState {
-    pub fn new(snapshot: Snapshot) -> Self {
-        SavedState {
-            tag: LIVE_TAG,
-            snapshot,
-        }
-    }
 }
 
 /// Serializes a snapshot into its self-contained byte form.

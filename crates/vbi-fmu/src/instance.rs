@@ -1,14 +1,17 @@
 //! One FMU instance: the model chosen by GUID, the state machine, logging through the importer's
-//! callback and every FMI operation in safe Rust (`export.rs` only converts pointers and statuses).
+//! callback, its FMU states and every FMI operation in safe Rust (`export.rs` only converts
+//! pointers and statuses).
 
 use std::ffi::CString;
+use std::sync::OnceLock;
 
 use crate::bridge::BridgeFmu;
 use crate::fmustate::{self, Snapshot};
+use crate::handles::StateTable;
 use crate::model::{Model, ModelSnapshot};
 use crate::moving_force::MovingForceFmu;
 use crate::state_machine::{Func, State};
-use crate::types::{fmi2Status, Logger};
+use crate::types::{fmi2CoSimulation, fmi2FMUstate, fmi2Status, fmi2Type, Logger};
 use crate::variables::{Causality, Table, VarType, Variability, Variable, VrIndex};
 use crate::vehicle::VehicleFmu;
 use vbi_core::{Error, Result};
@@ -19,9 +22,6 @@ pub const BRIDGE_GUID: &str = "{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e9b21}";
 pub const VEHICLE_GUID: &str = "{3d9a7b15-6e2c-4f80-b4a7-1c8e2f6d0a93}";
 /// GUID of the MovingForce FMU.
 pub const MOVING_FORCE_GUID: &str = "{a71f5c2e-9d34-4b6a-8e05-7b2c9f1d4e68}";
-/// Test hook: a Bridge whose first `fmi2DoStep` panics (not in any modelDescription.xml).
-#[doc(hidden)]
-pub const PANIC_TEST_GUID: &str = "{vbi-cosim-test-hook-bridge-panics-in-do-step}";
 
 /// The three models served by the one library.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -173,9 +173,6 @@ impl Model for AnyModel {
     fn reset(&mut self) {
         each!(self, m => m.reset())
     }
-    fn arm_panic(&mut self) {
-        each!(self, m => m.arm_panic())
-    }
 }
 
 /// Log categories declared in every modelDescription.xml (name, description).
@@ -227,9 +224,6 @@ const fn cat_bit(name: &str) -> u32 {
 
 const ALL_CATEGORIES: u32 = (1 << LOG_CATEGORIES.len()) - 1;
 
-/// Tag of a live instance.
-pub const INSTANCE_TAG: u64 = 0x5642_4946_4d55_494e;
-
 /// `fmi2GetReal` reads up to this many values through a stack buffer (more through the heap;
 /// the exchange of a step reads a few values per call, and a small buffer is cheap to clear).
 pub const GET_BUFFER: usize = 8;
@@ -244,9 +238,76 @@ fn heap_buffer(n: usize) -> Vec<f64> {
 /// Relative tolerance on the communication point and the stop time.
 pub const TIME_RTOL: f64 = 1e-9;
 
+/// The modelIdentifier this library file serves, from its own file name: as
+/// `binaries/linux64/Bridge.so` of Bridge.fmu it serves only the models whose modelIdentifier is
+/// `Bridge` (every Bridge GUID); under any other name (`libvbi_fmu.so`, or a program linking this
+/// crate) it serves every model.
+pub fn served_identifier() -> Option<&'static str> {
+    static SERVED: OnceLock<Option<&'static str>> = OnceLock::new();
+    *SERVED.get_or_init(|| own_file_name().and_then(|n| identifier_of_file(&n)))
+}
+
+/// The modelIdentifier named by a binary's file name (`Bridge.so` → `Bridge`), if any.
+pub fn identifier_of_file(file_name: &str) -> Option<&'static str> {
+    let stem = [".so", ".dylib", ".dll"]
+        .iter()
+        .find_map(|ext| file_name.strip_suffix(ext))?;
+    ModelKind::ALL
+        .iter()
+        .map(|k| k.identifier())
+        .find(|id| *id == stem)
+}
+
+/// The file name of the binary that holds this code (dladdr on one of its functions).
+#[cfg(unix)]
+fn own_file_name() -> Option<String> {
+    let here = served_identifier as fn() -> Option<&'static str> as *const libc::c_void;
+    // SAFETY: dladdr only reads its own tables for the address and fills `info`, a plain C
+    // struct that may start zeroed; dli_fname, when set, is a NUL-terminated path owned by the
+    // dynamic loader for as long as the library stays loaded.
+    unsafe {
+        let mut info: libc::Dl_info = std::mem::zeroed();
+        if libc::dladdr(here, &mut info) == 0 || info.dli_fname.is_null() {
+            return None;
+        }
+        let path = std::ffi::CStr::from_ptr(info.dli_fname).to_string_lossy();
+        let name = std::path::Path::new(&*path).file_name()?;
+        Some(name.to_string_lossy().into_owned())
+    }
+}
+
+#[cfg(not(unix))]
+fn own_file_name() -> Option<String> {
+    None
+}
+
+/// The model of `guid` if a binary serving `served` (see [`served_identifier`]) may
+/// instantiate it, else the reason it may not.
+pub fn kind_for_guid(guid: &str, served: Option<&str>) -> std::result::Result<ModelKind, String> {
+    let serves = |k: &ModelKind| served.is_none_or(|s| k.identifier() == s);
+    let list: Vec<String> = ModelKind::ALL
+        .iter()
+        .filter(|k| serves(k))
+        .map(|k| format!("{} {}", k.identifier(), k.guid()))
+        .collect();
+    match ModelKind::from_guid(guid) {
+        Some(k) if serves(&k) => Ok(k),
+        Some(k) => Err(format!(
+            "fmuGUID {guid:?} is the GUID of model {id}, but this binary is {s}.so, the binary \
+             of {s}.fmu, which serves only {list}; load {id}.fmu's own binary for {id}",
+            id = k.identifier(),
+            s = served.unwrap_or("?"),
+            list = list.join(", ")
+        )),
+        None => Err(format!(
+            "unknown fmuGUID {guid:?}; this library serves {}",
+            list.join(", ")
+        )),
+    }
+}
+
 /// An FMU instance.
 pub struct Instance {
-    pub tag: u64,
     pub kind: ModelKind,
     guid: &'static str,
     logger: Logger,
@@ -256,53 +317,97 @@ pub struct Instance {
     /// The model's variables by value reference (the table is the same for every model of a kind).
     vars: VrIndex,
     stop_time: Option<f64>,
+    /// The FMU states of this instance (freed with it).
+    states: StateTable,
+    /// Test hook: the next `fmi2DoStep` panics (exists only in the crate's unit tests).
+    #[cfg(test)]
+    panic_next_step: bool,
 }
 
 impl Instance {
-    /// A new instance for `guid`; refuses an unknown GUID (logged through `logger`).
-    pub fn new(guid: &str, logger: Logger, logging_on: bool) -> Result<Self> {
-        let (kind, guid, panics) = match ModelKind::from_guid(guid) {
-            Some(k) => (k, k.guid(), false),
-            None if guid == PANIC_TEST_GUID => (ModelKind::Bridge, PANIC_TEST_GUID, true),
-            None => {
-                let known: Vec<String> = ModelKind::ALL
-                    .iter()
-                    .map(|k| format!("{} {}", k.identifier(), k.guid()))
-                    .collect();
-                let msg = format!(
-                    "fmi2Instantiate: unknown fmuGUID {guid:?}; this library serves {}",
-                    known.join(", ")
-                );
-                logger.log(fmi2Status::fmi2Error, "logStatusError", &msg);
-                return Err(Error::Fmi(msg));
-            }
+    /// fmi2Instantiate in safe Rust: checks the name, the type and the GUID (see
+    /// [`kind_for_guid`]); each refusal is logged through `logger`.
+    pub fn instantiate(
+        name: Option<&str>,
+        fmu_type: fmi2Type,
+        guid: Option<&str>,
+        logger: Logger,
+        logging_on: bool,
+    ) -> Result<Box<Instance>> {
+        let refuse = |msg: String| {
+            logger.log(
+                fmi2Status::fmi2Error,
+                "logStatusError",
+                &format!("fmi2Instantiate: {msg}"),
+            );
+            Err(Error::Fmi(msg))
         };
-        let mut model = kind.new_model();
-        if panics {
-            model.arm_panic();
+        match name {
+            None => return refuse("instanceName is NULL".into()),
+            Some("") => return refuse("instanceName is empty".into()),
+            Some(_) => {}
         }
+        if fmu_type != fmi2CoSimulation {
+            return refuse(format!(
+                "fmuType {fmu_type} is not supported: these FMUs are Co-Simulation only \
+                 (fmi2CoSimulation = 1)"
+            ));
+        }
+        let Some(guid) = guid else {
+            return refuse("fmuGUID is NULL".into());
+        };
+        match kind_for_guid(guid, served_identifier()) {
+            Ok(kind) => Ok(Box::new(Instance::new(kind, logger, logging_on))),
+            Err(msg) => refuse(msg),
+        }
+    }
+
+    /// A new instance of `kind`.
+    pub fn new(kind: ModelKind, logger: Logger, logging_on: bool) -> Self {
+        let model = kind.new_model();
         let mut log_mask = DEFAULT_MASK;
         if logging_on {
             log_mask |= cat_bit("logEvents");
         }
         let vars = VrIndex::new(model.table());
         let inst = Instance {
-            tag: INSTANCE_TAG,
             kind,
-            guid,
+            guid: kind.guid(),
             logger,
             log_mask,
             state: State::Instantiated,
             model,
             vars,
             stop_time: None,
+            states: StateTable::default(),
+            #[cfg(test)]
+            panic_next_step: false,
         };
         inst.event(&format!(
             "fmi2Instantiate: {} instance {:?} created",
             kind.identifier(),
             inst.logger.instance_name()
         ));
-        Ok(inst)
+        inst
+    }
+
+    /// The log line of fmi2FreeInstance (the instance is dropped right after).
+    pub fn free_event(&self) {
+        let n = self.states.len();
+        if n == 0 {
+            self.event("fmi2FreeInstance: instance freed");
+        } else {
+            self.event(&format!(
+                "fmi2FreeInstance: instance freed with the {n} FMU state(s) not freed by \
+                 fmi2FreeFMUstate"
+            ));
+        }
+    }
+
+    /// Test hook: the next `fmi2DoStep` panics.
+    #[cfg(test)]
+    pub fn panic_in_next_step(&mut self) {
+        self.panic_next_step = true;
     }
 
     /// Logs `msg` under `category` when that category is on.
@@ -685,6 +790,10 @@ impl Instance {
         }
         // The saved states stay valid whatever the master promises: a state is a deep copy.
         let _ = no_set_prior;
+        #[cfg(test)]
+        if std::mem::take(&mut self.panic_next_step) {
+            panic!("test hook: panic injected in fmi2DoStep");
+        }
         self.model.set_time(t);
         if let Err(e) = self.model.do_step(h) {
             self.state = State::Error;
@@ -696,7 +805,7 @@ impl Instance {
         Ok(())
     }
 
-    pub fn snapshot(&self) -> Snapshot {
+    fn snapshot(&self) -> Snapshot {
         Snapshot {
             guid: self.guid.to_string(),
             state: self.state,
@@ -706,7 +815,7 @@ impl Instance {
     }
 
     /// Restores a snapshot of the same model (refused for another model's).
-    pub fn restore(&mut self, s: &Snapshot) -> Result<()> {
+    fn restore(&mut self, s: &Snapshot) -> Result<()> {
         if s.guid != self.guid {
             return Err(Error::Fmi(format!(
                 "FMU state of model {} cannot be restored into {} ({})",
@@ -730,16 +839,51 @@ impl Instance {
         Ok(())
     }
 
-    pub fn serialize(&self, s: &Snapshot) -> Result<Vec<u8>> {
-        fmustate::to_bytes(s)
+    /// Stores `s` as a new state (`into` NULL) or over the live state `into`; its token.
+    fn store_state(&mut self, into: fmi2FMUstate, s: Snapshot) -> Result<fmi2FMUstate> {
+        if into.is_null() {
+            return self.states.insert(s);
+        }
+        self.states.replace(into, s)?;
+        Ok(into)
     }
 
-    pub fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot> {
+    /// `fmi2GetFMUstate`: the current state into a new state or over the live state `into`.
+    pub fn save_state(&mut self, into: fmi2FMUstate) -> Result<fmi2FMUstate> {
+        let token = self.store_state(into, self.snapshot())?;
+        self.event(&format!("FMU state saved at t = {} s", self.time()));
+        Ok(token)
+    }
+
+    /// `fmi2SetFMUstate`.
+    pub fn restore_state(&mut self, token: fmi2FMUstate) -> Result<()> {
+        let s = self.states.get(token)?.clone();
+        self.restore(&s)
+    }
+
+    /// `fmi2FreeFMUstate` of a live state.
+    pub fn free_state(&mut self, token: fmi2FMUstate) -> Result<()> {
+        self.states.remove(token)
+    }
+
+    /// How many FMU states of this instance are alive (not yet freed).
+    pub fn live_states(&self) -> usize {
+        self.states.len()
+    }
+
+    /// The bytes of a live state (`fmi2SerializeFMUstate`).
+    pub fn serialize_state(&self, token: fmi2FMUstate) -> Result<Vec<u8>> {
+        fmustate::to_bytes(self.states.get(token)?)
+    }
+
+    /// `fmi2DeSerializeFMUstate`: bytes of this model into a new state or over the live state
+    /// `into`.
+    pub fn deserialize_state(&mut self, bytes: &[u8], into: fmi2FMUstate) -> Result<fmi2FMUstate> {
         let s = fmustate::from_bytes(bytes, self.guid)?;
         // Check the content fits this model before handing it out.
         let mut probe = self.kind.new_model();
         probe.restore(&s.model)?;
-        Ok(s)
+        self.store_state(into, s)
     }
 }
 
@@ -793,6 +937,39 @@ pub fn instance_name(s: &str) -> Result<CString> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_binary_named_after_a_model_serves_only_that_model() {
+        assert_eq!(identifier_of_file("Bridge.so"), Some("Bridge"));
+        assert_eq!(identifier_of_file("Vehicle.dll"), Some("Vehicle"));
+        assert_eq!(identifier_of_file("libvbi_fmu.so"), None);
+        assert_eq!(identifier_of_file("Bridge"), None);
+        assert_eq!(identifier_of_file("bridge.so"), None);
+        for k in ModelKind::ALL {
+            assert_eq!(
+                kind_for_guid(k.guid(), None),
+                Ok(k),
+                "the plain library serves all"
+            );
+            assert_eq!(kind_for_guid(k.guid(), Some(k.identifier())), Ok(k));
+            for other in ModelKind::ALL {
+                if other.identifier() != k.identifier() {
+                    let e = kind_for_guid(k.guid(), Some(other.identifier())).unwrap_err();
+                    assert!(
+                        e.contains(k.identifier()) && e.contains(other.guid()),
+                        "{e}"
+                    );
+                    assert!(!e.contains(&format!("serves only {}", k.guid())), "{e}");
+                }
+            }
+        }
+        let e = kind_for_guid("{nonsense}", Some("Vehicle")).unwrap_err();
+        assert!(
+            e.contains("unknown fmuGUID") && e.contains(VEHICLE_GUID),
+            "{e}"
+        );
+        assert!(!e.contains(BRIDGE_GUID), "{e}");
+    }
 
     /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken when every value, settable and
     /// finite, is for a Real input) leaves every model in the same state as the checked path (`check_reals` then

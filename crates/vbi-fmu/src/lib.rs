@@ -7,7 +7,8 @@
 //! One library serves the three models: `fmi2Instantiate` picks the Bridge, the Vehicle or the
 //! MovingForce by `fmuGUID` ([`BRIDGE_GUID`], [`VEHICLE_GUID`], [`MOVING_FORCE_GUID`]) and refuses
 //! any other GUID. Layers, from C inward:
-//! - [`export`]: pointers → slices, panic boundary, `Result` → `fmi2Status`.
+//! - [`export`]: pointers → slices, panic boundary, `Result` → `fmi2Status`; handles checked
+//!   against the registry of live instances and FMU states ([`handles`]).
 //! - [`instance::Instance`]: state machine ([`state_machine`]), variable checks against the table
 //!   ([`variables`]), logging through the importer's callback, FMU states ([`fmustate`]).
 //! - [`model::Model`]: the three adapters [`bridge`], [`vehicle`], [`moving_force`] over
@@ -21,6 +22,7 @@ pub mod bridge;
 pub mod export;
 pub mod fe_bridge;
 pub mod fmustate;
+pub mod handles;
 pub mod instance;
 pub mod model;
 pub mod moving_force;

@@ -193,9 +193,6 @@ pub trait Model: Send {
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()>;
     /// Back to the defaults of a fresh instance.
     fn reset(&mut self);
-    /// Test hook: the next `do_step` panics.
-    #[doc(hidden)]
-    fn arm_panic(&mut self) {}
 }
 
 /// The first Real output of `m`'s table whose value is not finite (or cannot be read).

@@ -38,15 +38,18 @@ pub enum fmi2Status {
     fmi2Pending = 5,
 }
 
-/// `fmi2Type` (passed to `fmi2Instantiate` as a plain int and checked).
-pub const fmi2ModelExchange: c_int = 0;
-pub const fmi2CoSimulation: c_int = 1;
+/// `fmi2Type`, a C enum of the standard, received as its `int` (any value the caller passes is
+/// representable, and checked), with the standard's values.
+pub type fmi2Type = c_int;
+pub const fmi2ModelExchange: fmi2Type = 0;
+pub const fmi2CoSimulation: fmi2Type = 1;
 
-/// `fmi2StatusKind` (passed to the status functions as a plain int and checked).
-pub const fmi2DoStepStatus: c_int = 0;
-pub const fmi2PendingStatus: c_int = 1;
-pub const fmi2LastSuccessfulTime: c_int = 2;
-pub const fmi2Terminated: c_int = 3;
+/// `fmi2StatusKind`, a C enum of the standard, received as its `int` (as `fmi2Type`).
+pub type fmi2StatusKind = c_int;
+pub const fmi2DoStepStatus: fmi2StatusKind = 0;
+pub const fmi2PendingStatus: fmi2StatusKind = 1;
+pub const fmi2LastSuccessfulTime: fmi2StatusKind = 2;
+pub const fmi2Terminated: fmi2StatusKind = 3;
 
 /// The importer's logger: `logger(env, instanceName, status, category, message, ...)`, printf-style.
 pub type fmi2CallbackLogger = Option<
