@@ -1,7 +1,9 @@
 //! A C program compiled against `include/vbi_cosim.h` with the system C compiler loads the built
 //! `libvbi_fmu.so` with dlopen, refuses a wrong GUID, and drives the Bridge under a moving force;
 //! its midspan deflection matches Frýba's closed form (modal bridge) or the FE model in its
-//! eigenmodes (`n_elements` = 60).
+//! eigenmodes (`n_elements` = 60). The same library copied as `Bridge.so` / `Vehicle.so` serves
+//! only its own model, and the built library carries no test hook. (The C driver compiled
+//! against the standard's own FMI 2.0 headers is tests/python/test_c_standard_headers.py.)
 
 use std::process::Command;
 
@@ -12,25 +14,9 @@ use vbi_cosim::physics::{
 
 #[test]
 fn c_program_loads_the_library_and_reproduces_fryba() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let so = vbi_cosim::fmu_build::find_cdylib().expect("the cdylib is built by cargo test");
     let dir = tempfile::tempdir().unwrap();
-    let exe = dir.path().join("bridge_moving_force");
-    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-    let out = Command::new(&cc)
-        .args(["-std=gnu11", "-Wall", "-Wextra", "-Werror", "-I"])
-        .arg(root.join("include"))
-        .arg(root.join("tests/c/bridge_moving_force.c"))
-        .arg("-o")
-        .arg(&exe)
-        .arg("-ldl")
-        .output()
-        .expect("the system C compiler `cc` runs");
-    assert!(
-        out.status.success(),
-        "cc failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let exe = compile_driver(dir.path());
     for (n, elements) in [(1usize, 0usize), (5, 0), (1, 60)] {
         let run = Command::new(&exe)
             .arg(&so)
@@ -98,5 +84,86 @@ fn c_program_loads_the_library_and_reproduces_fryba() {
             max_err < 1e-9 * peak,
             "{n} modes, {elements} elements: max error {max_err:e} m vs peak {peak:e} m"
         );
+    }
+}
+
+/// Compiles tests/c/bridge_moving_force.c against include/vbi_cosim.h into `dir`.
+fn compile_driver(dir: &std::path::Path) -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exe = dir.join("bridge_moving_force");
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let out = Command::new(&cc)
+        .args(["-std=gnu11", "-Wall", "-Wextra", "-Werror", "-I"])
+        .arg(root.join("include"))
+        .arg(root.join("tests/c/bridge_moving_force.c"))
+        .arg("-o")
+        .arg(&exe)
+        .arg("-ldl")
+        .output()
+        .expect("the system C compiler `cc` runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}
+
+/// As the binary of Bridge.fmu (`binaries/linux64/Bridge.so`) the library serves only Bridge
+/// GUIDs: the Vehicle's GUID is refused with a log line naming both, and the same bytes as
+/// `Vehicle.so` refuse the Bridge's GUID; as `libvbi_fmu.so` they serve every model.
+#[test]
+fn each_fmu_binary_serves_only_its_own_model() {
+    use vbi_cosim::fmi2::VEHICLE_GUID;
+    let so = vbi_cosim::fmu_build::find_cdylib().expect("the cdylib is built by cargo test");
+    let dir = tempfile::tempdir().unwrap();
+    let exe = compile_driver(dir.path());
+    for name in ["Bridge.so", "Vehicle.so"] {
+        std::fs::copy(&so, dir.path().join(name)).unwrap();
+    }
+    let run = |lib: &str, guid: &str| {
+        let lib = if lib == "libvbi_fmu.so" {
+            so.clone()
+        } else {
+            dir.path().join(lib)
+        };
+        Command::new(&exe)
+            .arg(lib)
+            .arg(guid)
+            .arg("1")
+            .output()
+            .unwrap()
+    };
+    let own = run("Bridge.so", BRIDGE_GUID);
+    assert!(
+        own.status.success(),
+        "{}",
+        String::from_utf8_lossy(&own.stderr)
+    );
+    assert_eq!(own.stdout, run("libvbi_fmu.so", BRIDGE_GUID).stdout);
+    for (lib, guid, model) in [
+        ("Bridge.so", VEHICLE_GUID, "Vehicle"),
+        ("Vehicle.so", BRIDGE_GUID, "Bridge"),
+    ] {
+        let r = run(lib, guid);
+        let err = String::from_utf8_lossy(&r.stderr);
+        // Exit code 6: fmi2Instantiate returned NULL.
+        assert_eq!(r.status.code(), Some(6), "{lib} {guid}: {err}");
+        let line = format!("is the GUID of model {model}, but this binary is {lib}");
+        assert!(err.contains(&line) && err.contains(guid), "{err}");
+    }
+}
+
+/// The release library carries no test hook: the panic injection exists only in vbi-fmu's unit
+/// tests (cfg(test)), never in the cdylib that `cargo build --release` makes and FMUs carry.
+#[test]
+fn the_built_library_contains_no_test_hook() {
+    let so = vbi_cosim::fmu_build::find_cdylib().expect("the cdylib is built by cargo test");
+    let bytes = std::fs::read(&so).unwrap();
+    let has = |s: &str| bytes.windows(s.len()).any(|w| w == s.as_bytes());
+    // The check can see strings: the real GUIDs are there.
+    assert!(has(BRIDGE_GUID), "{} holds no Bridge GUID?", so.display());
+    for hook in ["test hook", "test-hook", "panic injected", "vbi-cosim-test"] {
+        assert!(!has(hook), "{} contains {hook:?}", so.display());
     }
 }
