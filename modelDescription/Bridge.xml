@@ -128,11 +128,11 @@
       <Unknown index="15" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="11"/>
-      <Unknown index="12"/>
-      <Unknown index="13"/>
-      <Unknown index="14"/>
-      <Unknown index="15"/>
+      <Unknown index="11" dependencies="1 2 3 4 5 6 7 9"/>
+      <Unknown index="12" dependencies="1 2 3 4 5 6 7 9 10"/>
+      <Unknown index="13" dependencies="1 2 3 4 5 6 7"/>
+      <Unknown index="14" dependencies="1 2 3 4 5 6 7 8 9"/>
+      <Unknown index="15" dependencies="1 2 3 4 5 6 7"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -75,9 +75,9 @@
       <Unknown index="6" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="4"/>
-      <Unknown index="5"/>
-      <Unknown index="6"/>
+      <Unknown index="4" dependencies="1 2 3"/>
+      <Unknown index="5" dependencies="1 2 3"/>
+      <Unknown index="6" dependencies="1 2 3"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -122,12 +122,12 @@
       <Unknown index="14" dependencies="7 8"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="9"/>
-      <Unknown index="10"/>
-      <Unknown index="11"/>
-      <Unknown index="12"/>
-      <Unknown index="13"/>
-      <Unknown index="14"/>
+      <Unknown index="9" dependencies="1 2 3 4 5 6 7 8"/>
+      <Unknown index="10" dependencies="1 2 3 4 5 6"/>
+      <Unknown index="11" dependencies="1 2 3 4 5 6"/>
+      <Unknown index="12" dependencies="1 2 3 4 5 6"/>
+      <Unknown index="13" dependencies="1 2 3 4 5 6"/>
+      <Unknown index="14" dependencies="1 2 3 4 5 6 7 8"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

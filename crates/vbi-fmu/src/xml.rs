@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::instance::{ModelKind, LOG_CATEGORIES};
-use crate::variables::{Causality, Table, VarType};
+use crate::variables::{Causality, Initial, Table, VarType, Variable};
 use vbi_core::{Error, Result};
 
 /// Units used by the tables: name and SI base-unit exponents (kg, m, s).
@@ -180,31 +180,21 @@ pub fn model_description(kind: ModelKind) -> String {
     if !outputs.is_empty() {
         let _ = writeln!(x, "    <Outputs>");
         for v in &outputs {
-            let deps: Vec<String> = v
-                .depends_on
-                .iter()
-                .map(|d| {
-                    t.index_of(d)
-                        .unwrap_or_else(|| panic!("{}: dependency {d} not in the table", v.name))
-                        .to_string()
-                })
-                .collect();
             let _ = writeln!(
                 x,
                 r#"      <Unknown index="{}" dependencies="{}"/>"#,
                 t.index_of(v.name).unwrap_or(0),
-                deps.join(" ")
+                join(&input_dependencies(&t, v))
             );
         }
         let _ = writeln!(x, "    </Outputs>");
-        // All outputs are initial="calculated"; without `dependencies` each may depend on every
-        // known at initialization (parameters, inputs), which is true here.
         let _ = writeln!(x, "    <InitialUnknowns>");
         for v in &outputs {
             let _ = writeln!(
                 x,
-                r#"      <Unknown index="{}"/>"#,
-                t.index_of(v.name).unwrap_or(0)
+                r#"      <Unknown index="{}" dependencies="{}"/>"#,
+                t.index_of(v.name).unwrap_or(0),
+                join(&initial_dependencies(&t, v))
             );
         }
         let _ = writeln!(x, "    </InitialUnknowns>");
@@ -212,6 +202,50 @@ pub fn model_description(kind: ModelKind) -> String {
     let _ = writeln!(x, "  </ModelStructure>");
     let _ = writeln!(x, "</fmiModelDescription>");
     x
+}
+
+/// ModelVariables indices of the inputs that output `v` depends on directly (its table row's
+/// `depends_on`), ascending.
+pub fn input_dependencies(t: &Table, v: &Variable) -> Vec<usize> {
+    let mut deps: Vec<usize> = v
+        .depends_on
+        .iter()
+        .map(|d| {
+            t.index_of(d)
+                .unwrap_or_else(|| panic!("{}: dependency {d} not in the table", v.name))
+        })
+        .collect();
+    deps.sort_unstable();
+    deps
+}
+
+/// ModelVariables indices of the knowns that output `v` depends on in initialization mode
+/// (FMI 2.0 section 2.2.8, InitialUnknowns: the knowns are the inputs and the variables with
+/// initial="exact"): the inputs it depends on directly, as in continuous time, and every
+/// parameter, since an output's value at the start is a function of the model's parameters. The
+/// FMUs' states start at rest, so no other input enters: without this list a tool must assume
+/// every input, and sees an algebraic loop between the Bridge's contact.w and the Vehicle's
+/// contact.F where there is none.
+pub fn initial_dependencies(t: &Table, v: &Variable) -> Vec<usize> {
+    let mut deps = input_dependencies(t, v);
+    deps.extend(
+        t.vars()
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.causality == Causality::Parameter && p.initial == Initial::Exact)
+            .map(|(i, _)| i + 1),
+    );
+    deps.sort_unstable();
+    deps.dedup();
+    deps
+}
+
+fn join(indices: &[usize]) -> String {
+    indices
+        .iter()
+        .map(|i| i.to_string())
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Writes `<Model>.xml` for the three models into `dir`.
@@ -273,6 +307,80 @@ mod tests {
             vrs.dedup();
             assert_eq!(vrs.len(), k.table().vars().len());
         }
+    }
+
+    /// FMI 2.0 section 2.2.8: InitialUnknowns lists exactly the outputs with initial =
+    /// calculated/approx (these FMUs have no calculated parameters and, as Co-Simulation FMUs,
+    /// expose no states), in ModelVariables order, each with `dependencies` on knowns only
+    /// (inputs and initial="exact" variables), ascending; Outputs' dependencies are inputs.
+    #[test]
+    fn initial_unknowns_follow_the_standard_and_declare_their_dependencies() {
+        for k in ModelKind::ALL {
+            let text = model_description(k);
+            let doc = roxmltree::Document::parse(&text).unwrap();
+            let vars: Vec<_> = doc
+                .descendants()
+                .filter(|n| n.has_tag_name("ScalarVariable"))
+                .collect();
+            let unknowns = |list: &str| -> Vec<(usize, Vec<usize>)> {
+                doc.descendants()
+                    .find(|n| n.has_tag_name(list))
+                    .unwrap()
+                    .children()
+                    .filter(|n| n.has_tag_name("Unknown"))
+                    .map(|n| {
+                        let deps = n.attribute("dependencies").expect("dependencies given");
+                        (
+                            n.attribute("index").unwrap().parse().unwrap(),
+                            deps.split_whitespace()
+                                .map(|d| d.parse().unwrap())
+                                .collect(),
+                        )
+                    })
+                    .collect()
+            };
+            let expected: Vec<usize> = (1..=vars.len())
+                .filter(|&i| {
+                    let v = vars[i - 1];
+                    v.attribute("causality") == Some("output")
+                        && matches!(v.attribute("initial"), Some("calculated" | "approx"))
+                })
+                .collect();
+            let init = unknowns("InitialUnknowns");
+            assert_eq!(
+                init.iter().map(|u| u.0).collect::<Vec<_>>(),
+                expected,
+                "{k:?}"
+            );
+            let known = |i: usize| {
+                let v = vars[i - 1];
+                v.attribute("causality") == Some("input") || v.attribute("initial") == Some("exact")
+            };
+            for (u, deps) in init.iter().chain(&unknowns("Outputs")) {
+                assert!(deps.windows(2).all(|w| w[0] < w[1]), "{k:?} {u}: {deps:?}");
+                assert!(deps.iter().all(|&d| known(d)), "{k:?} {u}: {deps:?}");
+            }
+            for (u, deps) in unknowns("Outputs") {
+                let inputs = deps
+                    .iter()
+                    .all(|&d| vars[d - 1].attribute("causality") == Some("input"));
+                assert!(inputs, "{k:?} {u}: {deps:?}");
+            }
+        }
+        // No algebraic loop at initialization: the Bridge's contact.w needs only contact.x,
+        // which the Vehicle computes from parameters.
+        let t = ModelKind::Bridge.table();
+        let w = t.by_name("contact.w").unwrap();
+        let inputs: Vec<usize> = initial_dependencies(&t, w)
+            .into_iter()
+            .filter(|&i| t.vars()[i - 1].causality == Causality::Input)
+            .collect();
+        assert_eq!(inputs, vec![t.index_of("contact.x").unwrap()]);
+        let v = ModelKind::Vehicle.table();
+        let x = v.by_name("contact.x").unwrap();
+        assert!(initial_dependencies(&v, x)
+            .iter()
+            .all(|&i| v.vars()[i - 1].causality == Causality::Parameter));
     }
 
     #[test]
