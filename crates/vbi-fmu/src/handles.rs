@@ -94,14 +94,37 @@ static INSTANCES: [Slot; MAX_LIVE] = [const {
     }
 }; MAX_LIVE];
 
-/// Free slots of [`INSTANCES`] (indices below `used`), taken and returned under the mutex.
+/// Free slots of [`INSTANCES`] (a stack of indices below `used`), taken and returned under the
+/// mutex. A static array rather than a `Vec`: the library keeps no heap memory after its last
+/// instance is freed, so an importer that dlcloses it leaks nothing.
 struct Alloc {
-    free: Vec<usize>,
+    free: [u16; MAX_LIVE],
+    n_free: usize,
     used: usize,
 }
 
+impl Alloc {
+    fn take(&mut self) -> Option<usize> {
+        if self.n_free > 0 {
+            self.n_free -= 1;
+            return Some(self.free[self.n_free] as usize);
+        }
+        (self.used < MAX_LIVE).then(|| {
+            self.used += 1;
+            self.used - 1
+        })
+    }
+
+    fn give_back(&mut self, index: usize) {
+        // At most `used` <= MAX_LIVE indices are ever free, and each fits 16 bits.
+        self.free[self.n_free] = index as u16;
+        self.n_free += 1;
+    }
+}
+
 static ALLOC: Mutex<Alloc> = Mutex::new(Alloc {
-    free: Vec::new(),
+    free: [0; MAX_LIVE],
+    n_free: 0,
     used: 0,
 });
 
@@ -114,12 +137,8 @@ fn alloc() -> std::sync::MutexGuard<'static, Alloc> {
 /// the instance comes back with the error (so that it can still log it).
 pub fn insert(inst: Box<Instance>) -> std::result::Result<*mut c_void, (Box<Instance>, Error)> {
     let mut a = alloc();
-    let index = match a.free.pop() {
+    let index = match a.take() {
         Some(i) => i,
-        None if a.used < MAX_LIVE => {
-            a.used += 1;
-            a.used - 1
-        }
         None => {
             let e = Error::Fmi(format!(
                 "{MAX_LIVE} instances of this FMU are alive in this process; free some with \
@@ -131,7 +150,7 @@ pub fn insert(inst: Box<Instance>) -> std::result::Result<*mut c_void, (Box<Inst
     let token = match new_token(index) {
         Ok(t) => t,
         Err(e) => {
-            a.free.push(index);
+            a.give_back(index);
             return Err((inst, e));
         }
     };
@@ -171,7 +190,7 @@ pub fn remove(c: *mut c_void) -> Option<Box<Instance>> {
     let slot = &INSTANCES[index];
     slot.token.store(0, Ordering::Release);
     slot.ptr.store(ptr::null_mut(), Ordering::Relaxed);
-    a.free.push(index);
+    a.give_back(index);
     // SAFETY: the pointer came from Box::into_raw in `insert`, and the slot that held it is
     // now empty, so no later lookup can return it.
     Some(unsafe { Box::from_raw(p.as_ptr()) })
