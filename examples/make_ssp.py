@@ -11,6 +11,10 @@ start at 0 (no initial exchange), each FMU's outputs are read right after its ow
 the Vehicle's contact.F, which depends directly on contact.w and contact.v, is evaluated with the
 inputs of the previous communication point), a result row stamped t holds the values at t + H,
 and the SSD's ParameterBindings are not applied (only its parameter_set argument is).
+
+The SSD also carries OMSimulator's own annotation of the system (a weakly coupled system with the
+fixed-step master "oms-ma", H = 1 ms), which OMSimulator needs to accept the SSP; other tools
+ignore it.
 """
 
 import argparse
