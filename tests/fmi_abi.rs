@@ -992,3 +992,35 @@ fn a_non_finite_output_is_refused_where_it_is_read() {
     assert!(vals.iter().all(|v| v.is_nan()), "{vals:?}");
     assert!(f.last_message().contains("contact.x is inf"));
 }
+
+/// The registry under threads: instances made and freed concurrently in four threads each get
+/// a handle of their own that works until freed and is refused after, whatever the interleaving.
+#[test]
+fn instances_made_and_freed_in_parallel_threads_keep_their_own_handles() {
+    let worker = |speed: f64| {
+        let mut dead = Vec::new();
+        for _ in 0..200 {
+            let f = Fmu::new(MOVING_FORCE_GUID);
+            assert_eq!(f.set_real(&[mf::VR_SPEED], &[speed]), OK);
+            f.init();
+            assert_eq!(f.step(0.0, 0.5), OK);
+            assert_eq!(f.real(mf::VR_X), 0.5 * speed, "its own instance");
+            dead.push(f.c as usize);
+        }
+        dead
+    };
+    let threads: Vec<_> = (1..=4)
+        .map(|k| std::thread::spawn(move || worker(k as f64)))
+        .collect();
+    let mut handles: Vec<usize> = threads
+        .into_iter()
+        .flat_map(|t| t.join().unwrap())
+        .collect();
+    for &h in &handles {
+        assert_eq!(fmi2DoStep(h as fmi2Component, 0.5, 0.5, 0), ERR, "freed");
+    }
+    let n = handles.len();
+    handles.sort_unstable();
+    handles.dedup();
+    assert_eq!(handles.len(), n, "no handle was handed out twice");
+}
