@@ -7,7 +7,9 @@
 //! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`];
 //! [`VehicleParams`] and [`VehicleStepper`]; [`MovingForce`] and [`Motion`]; the FE beam
 //! [`FeBeam`] and its eigenmode form [`FeModes`]; the monolithic problems [`CoupledSystem`] and
-//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges).
+//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges); trains of axle
+//! loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force passages
+//! [`ExactPassage`] (peaks of deflection and acceleration for the sweeps).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
