@@ -287,6 +287,8 @@ fn bad_input_gives_one_line_errors() {
         "off the span",
     );
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "-1"]), "--monitor");
+    fails_with_one_line(&with(&["--speeds", "300", "--monitor", "0"]), "supports");
+    fails_with_one_line(&with(&["--speeds", "300", "--monitor", "1L"]), "supports");
     fails_with_one_line(
         &with(&["--speeds", "300", "--model", "railcar"]),
         "not available yet",

@@ -333,10 +333,12 @@ pub fn monitor_point(spec: Option<&str>, length: f64) -> Result<f64> {
     } else {
         s.parse::<f64>().map_err(|_| bad())?
     };
-    if !(x.is_finite() && (0.0..=length).contains(&x)) {
+    if !(x.is_finite() && x > 0.0 && x < length) {
         return Err(Error::param(
             "--monitor",
-            format!("x = {x} m is off the span 0..={length} m"),
+            format!(
+                "x = {x} m is off the span: give 0 < x < {length} m (the supports do not move)"
+            ),
         ));
     }
     Ok(x)

@@ -3,7 +3,7 @@
 //! Between two axle events (an axle entering or leaving the span) the load on mode n is a sum of
 //! sines of the same frequency Ω_n = nπv/L, so it is one sine f_n(t) with a quadrature partner g_n
 //! (ḟ = Ω g, ġ = −Ω f). The state (q, q̇, f, g) of each mode then obeys a constant linear system
-//! whose transition matrix is known in closed form ([`ModeKernel::propagate`]); an axle event only
+//! whose transition matrix is known in closed form (`ModeKernel::propagate`); an axle event only
 //! changes g (its sine is 0 at both ends of the span). Stepping with that matrix has no
 //! time-discretisation error: the samples are the exact modal solution to round-off, for any step.
 //!
@@ -487,11 +487,11 @@ impl ExactPassage {
     pub fn new(bridge: &ModalBridge, opts: PassageOptions) -> Result<Self> {
         let p = bridge.params();
         let length = p.length;
-        if !(opts.monitor.is_finite() && (0.0..=length).contains(&opts.monitor)) {
+        if !(opts.monitor.is_finite() && opts.monitor > 0.0 && opts.monitor < length) {
             return Err(Error::param(
                 "monitor",
                 format!(
-                    "must be a point on the span 0..={length} m, got {}",
+                    "must be a point inside the span, 0 < x < {length} m (the supports do not move), got {}",
                     opts.monitor
                 ),
             ));

@@ -47,6 +47,40 @@ fn one_axle_matches_frybas_closed_form_undamped() {
             err <= 1e-8 * peak,
             "{v_kmh} km/h: error {err:e} of peak {peak:e}"
         );
+        // After the axle leaves, each mode vibrates freely from Frýba's state at the exit.
+        let pi = std::f64::consts::PI;
+        let exit: Vec<(f64, f64, f64)> = (1..=3)
+            .map(|n| {
+                let nf = n as f64;
+                let om = pi * v / 15.0;
+                let alpha = om / p.omega(1);
+                let amp = 2.0 * force * 15.0_f64.powi(3) / (pi.powi(4) * p.ei() * nf.powi(4));
+                let qd = amp
+                    * (nf * om * (nf * om * t_on).cos()
+                        - alpha / nf * p.omega(n) * (p.omega(n) * t_on).cos())
+                    / (1.0 - alpha * alpha / (nf * nf));
+                let q = vbi_physics::closed_form::fryba_modal(&p, force, v, n, t_on);
+                (q, qd, p.omega(n))
+            })
+            .collect();
+        let later: Vec<f64> = (1..=500).map(|i| t_on + i as f64 * 2e-3).collect();
+        let got = ex.sample(&one_axle(force), v, &later).unwrap();
+        let mut err = 0.0_f64;
+        for (g, &t) in got.iter().zip(&later) {
+            let w: f64 = exit
+                .iter()
+                .enumerate()
+                .map(|(i, &(q, qd, om))| {
+                    let s = ((i + 1) as f64 * pi / 2.0).sin();
+                    s * (q * (om * (t - t_on)).cos() + qd / om * (om * (t - t_on)).sin())
+                })
+                .sum();
+            err = err.max((g[0] - w).abs());
+        }
+        assert!(
+            err <= 1e-8 * peak,
+            "{v_kmh} km/h free phase: {err:e} of {peak:e}"
+        );
         // The refined peak over the passage is at least the forced-phase maximum.
         let r = ex
             .run(&one_axle(force), v, &mut PassageWork::default())
@@ -196,7 +230,7 @@ fn resonance_of_the_hslm_on_the_15_m_bridge() {
 fn bad_input_is_refused_naming_the_field() {
     let p = bridge15(0.0135, 3);
     let b = ModalBridge::new(p).unwrap();
-    for x in [-0.1, 15.1, f64::NAN] {
+    for x in [-0.1, 0.0, 15.0, 15.1, f64::NAN] {
         let e = ExactPassage::new(
             &b,
             PassageOptions {
