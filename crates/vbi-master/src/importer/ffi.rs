@@ -222,6 +222,22 @@ impl Library {
     }
 }
 
+/// `dlopen(path, RTLD_NOW | RTLD_GLOBAL)`, kept loaded for the life of the process: a runtime
+/// that FMU binaries expect from their host (libpython), whose symbols must be visible to them
+/// and to the extension modules the runtime loads. Never closed: an embedded runtime cannot be
+/// unloaded safely. Returns the dlerror text on failure.
+pub fn load_global(path: &Path) -> std::result::Result<(), String> {
+    let c = CString::new(path.as_os_str().as_encoded_bytes())
+        .map_err(|_| "the path contains NUL".to_string())?;
+    // SAFETY: c is a valid C string; dlopen has no other preconditions. The handle is
+    // deliberately never closed.
+    let handle = unsafe { libc::dlopen(c.as_ptr(), libc::RTLD_NOW | libc::RTLD_GLOBAL) };
+    if handle.is_null() {
+        return Err(dl_error());
+    }
+    Ok(())
+}
+
 impl Drop for Library {
     fn drop(&mut self) {
         // SAFETY: handle came from dlopen and is closed once.

@@ -23,6 +23,7 @@
 /// The importer's C declarations are not part of the exported ABI (include/vbi_cosim.h).
 /// cbindgen:ignore
 pub mod ffi;
+pub mod libpython;
 pub mod model_description;
 
 use std::ffi::{c_char, c_void, CStr, CString};
@@ -82,6 +83,7 @@ struct FmuInner {
     functions: Functions,
     _library: Library,
     description: ModelDescription,
+    host_python: Option<libpython::HostPython>,
     path: PathBuf,
     resource_uri: CString,
     _dir: TempDir,
@@ -149,6 +151,13 @@ impl Fmu {
                 cs.model_identifier
             )));
         }
+        let host_python = match libpython::python_need(&binary)? {
+            Some(need) => Some(
+                libpython::provide(&binary, &dir.0.join("resources"), &need)
+                    .map_err(|e| Error::Fmi(format!("{}: {}", path.display(), strip_fmi(&e))))?,
+            ),
+            None => None,
+        };
         let library = Library::open(&binary)?;
         let needs = Needs {
             fmu_state: cs.can_get_and_set_fmu_state,
@@ -175,6 +184,7 @@ impl Fmu {
                 functions,
                 _library: library,
                 description,
+                host_python,
                 path: path.to_path_buf(),
                 resource_uri,
                 _dir: dir,
@@ -185,6 +195,12 @@ impl Fmu {
     /// The parsed model description.
     pub fn description(&self) -> &ModelDescription {
         &self.inner.description
+    }
+
+    /// The libpython loaded for this FMU's binary, if it needs the Python runtime from its host
+    /// (a pythonfmu FMU; see [`libpython`]).
+    pub fn host_python(&self) -> Option<&libpython::HostPython> {
+        self.inner.host_python.as_ref()
     }
 
     /// The path the FMU was opened from.
