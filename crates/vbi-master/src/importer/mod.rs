@@ -151,7 +151,8 @@ impl Fmu {
                 cs.model_identifier
             )));
         }
-        let host_python = match libpython::python_need(&binary)? {
+        // A binary that is not readable ELF is left for dlopen to refuse with its own message.
+        let host_python = match libpython::python_need(&binary).ok().flatten() {
             Some(need) => Some(
                 libpython::provide(&binary, &dir.0.join("resources"), &need)
                     .map_err(|e| Error::Fmi(format!("{}: {}", path.display(), strip_fmi(&e))))?,
