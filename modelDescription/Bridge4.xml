@@ -205,17 +205,17 @@
       <Unknown index="32" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="22"/>
-      <Unknown index="23"/>
-      <Unknown index="24"/>
-      <Unknown index="25"/>
-      <Unknown index="26"/>
-      <Unknown index="27"/>
-      <Unknown index="28"/>
-      <Unknown index="29"/>
-      <Unknown index="30"/>
-      <Unknown index="31"/>
-      <Unknown index="32"/>
+      <Unknown index="22" dependencies="1 2 3 4 5 6 7 8 9 11"/>
+      <Unknown index="23" dependencies="1 2 3 4 5 6 7 8 9 11 12"/>
+      <Unknown index="24" dependencies="1 2 3 4 5 6 7 8 9 14"/>
+      <Unknown index="25" dependencies="1 2 3 4 5 6 7 8 9 14 15"/>
+      <Unknown index="26" dependencies="1 2 3 4 5 6 7 8 9 17"/>
+      <Unknown index="27" dependencies="1 2 3 4 5 6 7 8 9 17 18"/>
+      <Unknown index="28" dependencies="1 2 3 4 5 6 7 8 9 20"/>
+      <Unknown index="29" dependencies="1 2 3 4 5 6 7 8 9 20 21"/>
+      <Unknown index="30" dependencies="1 2 3 4 5 6 7 8 9"/>
+      <Unknown index="31" dependencies="1 2 3 4 5 6 7 8 9 10 11 13 14 16 17 19 20"/>
+      <Unknown index="32" dependencies="1 2 3 4 5 6 7 8 9"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

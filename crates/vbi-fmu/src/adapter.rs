@@ -305,7 +305,6 @@ pub struct TableModel<G: Glue> {
     /// initialization mode and at every step).
     conflict: Option<String>,
     cache: RefCell<OutputCache>,
-    panic_armed: bool,
 }
 
 impl<G: Glue> TableModel<G> {
@@ -333,7 +332,6 @@ impl<G: Glue> TableModel<G> {
             glue,
             conflict: None,
             cache: RefCell::new(OutputCache::new(layout.outputs.len())),
-            panic_armed: false,
         })
     }
 
@@ -584,10 +582,6 @@ impl<G: Glue> Model for TableModel<G> {
     }
 
     fn do_step(&mut self, h: f64) -> Result<()> {
-        if self.panic_armed {
-            self.panic_armed = false;
-            panic!("test hook: panic injected in do_step");
-        }
         self.check_conflict()?;
         let ctx = Ctx {
             t: self.t,
@@ -682,7 +676,6 @@ impl<G: Glue> Model for TableModel<G> {
             glue,
             conflict: None,
             cache: RefCell::new(OutputCache::new(l.outputs.len())),
-            panic_armed: false,
         };
         Ok(())
     }
@@ -692,9 +685,5 @@ impl<G: Glue> Model for TableModel<G> {
         if let Ok(fresh) = TableModel::from_layout(l) {
             *self = fresh;
         }
-    }
-
-    fn arm_panic(&mut self) {
-        self.panic_armed = true;
     }
 }

@@ -10,8 +10,10 @@
 //! [`BridgeDynamics`] ([`ModalDynamics`], [`FeDynamics`] as [`AnyDynamics`]), the bridge as a
 //! stepped dynamical system for an FMU; the monolithic problems [`CoupledSystem`] and
 //! [`FeCoupledSystem`] with a list of contacts ([`coupled::Contact`]: moving forces and sprung
-//! masses, contact j at x0 + v t − d_j), solved by `vbi-solvers`, which knows nothing of bridges.
-//! Every sub-step loop is bounded before it starts ([`sdof::bounded_substeps`]).
+//! masses, contact j at x0 + v t − d_j), solved by `vbi-solvers`, which knows nothing of bridges;
+//! trains of axle loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force
+//! passages [`ExactPassage`] (peaks of deflection and acceleration for the sweeps). Every sub-step
+//! loop is bounded before it starts ([`sdof::bounded_substeps`]).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
@@ -26,7 +28,10 @@ pub mod fe_coupled;
 pub mod fe_modal;
 pub mod modal_step;
 pub mod moving_force;
+pub mod passage;
+pub mod passage_ode;
 pub mod sdof;
+pub mod train;
 pub mod vehicle;
 
 pub use bridge::{BridgeParams, ModalBridge, PointLoad, MAX_MODES};
@@ -38,4 +43,6 @@ pub use fe_coupled::FeCoupledSystem;
 pub use fe_modal::{FeModalStepper, FeModes};
 pub use modal_step::ModalStepper;
 pub use moving_force::{Motion, MovingForce};
+pub use passage::{ExactPassage, PassageOptions, PassagePeaks, PassageWork};
+pub use train::{Axle, Train};
 pub use vehicle::{VehicleParams, VehicleStepper};
