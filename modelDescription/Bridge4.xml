@@ -106,7 +106,7 @@
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
     <!-- index 12 -->
-    <ScalarVariable name="contact[1].vx" valueReference="1002" causality="input" variability="continuous" description="Contact speed along the track (moves contact[1].x within a step)">
+    <ScalarVariable name="contact[1].vx" valueReference="1002" causality="input" variability="continuous" description="Contact speed along the track (moves the contact&apos;s position within a step)">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 13 -->
@@ -118,7 +118,7 @@
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
     <!-- index 15 -->
-    <ScalarVariable name="contact[2].vx" valueReference="1012" causality="input" variability="continuous" description="Contact speed along the track (moves contact[2].x within a step)">
+    <ScalarVariable name="contact[2].vx" valueReference="1012" causality="input" variability="continuous" description="Contact speed along the track (moves the contact&apos;s position within a step)">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 16 -->
@@ -130,7 +130,7 @@
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
     <!-- index 18 -->
-    <ScalarVariable name="contact[3].vx" valueReference="1022" causality="input" variability="continuous" description="Contact speed along the track (moves contact[3].x within a step)">
+    <ScalarVariable name="contact[3].vx" valueReference="1022" causality="input" variability="continuous" description="Contact speed along the track (moves the contact&apos;s position within a step)">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 19 -->
@@ -142,7 +142,7 @@
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
     <!-- index 21 -->
-    <ScalarVariable name="contact[4].vx" valueReference="1032" causality="input" variability="continuous" description="Contact speed along the track (moves contact[4].x within a step)">
+    <ScalarVariable name="contact[4].vx" valueReference="1032" causality="input" variability="continuous" description="Contact speed along the track (moves the contact&apos;s position within a step)">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
     <!-- index 22 -->

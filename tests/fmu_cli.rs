@@ -55,7 +55,10 @@ fn build_with_contacts_writes_a_k_contact_bridge_next_to_the_three_fmus() {
     }
     let fmu = dir.path().join("Bridge4.fmu");
     let xml = zip_entry(&fmu, "modelDescription.xml");
-    assert_eq!(xml, checked_in("Bridge4.xml"));
+    assert!(
+        xml == checked_in("Bridge4.xml"),
+        "Bridge4.fmu's XML is not the checked-in one"
+    );
     let text = String::from_utf8(xml).unwrap();
     assert!(text.contains(r#"modelIdentifier="Bridge""#));
     assert!(text.contains(bridge_guid(4)));

@@ -154,11 +154,6 @@ impl Layout {
         l
     }
 
-    /// The layout of `table`, stored for the life of the process (one per model variant).
-    pub fn leak(table: Table) -> &'static Layout {
-        Box::leak(Box::new(Layout::new(table)))
-    }
-
     pub fn table(&self) -> Table {
         self.table
     }
@@ -295,7 +290,9 @@ impl OutputCache {
 
 /// An FMU model from a variable table and a [`Glue`].
 pub struct TableModel<G: Glue> {
-    layout: &'static Layout,
+    /// The table digested (each instance its own: the library keeps no heap memory of its own, so
+    /// nothing is lost when it is unloaded).
+    layout: Layout,
     reals: Vec<f64>,
     ints: Vec<i32>,
     inputs: Vec<InputPoly>,
@@ -308,8 +305,9 @@ pub struct TableModel<G: Glue> {
 }
 
 impl<G: Glue> TableModel<G> {
-    /// A fresh model with the table's start values.
-    pub fn from_layout(layout: &'static Layout) -> Result<Self> {
+    /// A fresh model of `table` with its start values.
+    pub fn from_table(table: Table) -> Result<Self> {
+        let layout = Layout::new(table);
         let start = |v: &&Variable| v.start.unwrap_or(0.0);
         let reals: Vec<f64> = layout.reals.iter().map(start).collect();
         let ints: Vec<i32> = layout.ints.iter().map(|v| start(v) as i32).collect();
@@ -319,10 +317,11 @@ impl<G: Glue> TableModel<G> {
             .map(|v| InputPoly::new(start(v)))
             .collect();
         let glue = G::build(&Params {
-            layout,
+            layout: &layout,
             reals: &reals,
             ints: &ints,
         })?;
+        let cache = RefCell::new(OutputCache::new(layout.outputs.len()));
         Ok(TableModel {
             layout,
             reals,
@@ -331,12 +330,12 @@ impl<G: Glue> TableModel<G> {
             t: 0.0,
             glue,
             conflict: None,
-            cache: RefCell::new(OutputCache::new(layout.outputs.len())),
+            cache,
         })
     }
 
-    pub fn layout(&self) -> &'static Layout {
-        self.layout
+    pub fn layout(&self) -> &Layout {
+        &self.layout
     }
     /// The physics glue.
     pub fn glue(&self) -> &G {
@@ -349,7 +348,7 @@ impl<G: Glue> TableModel<G> {
 
     fn params(&self) -> Params<'_> {
         Params {
-            layout: self.layout,
+            layout: &self.layout,
             reals: &self.reals,
             ints: &self.ints,
         }
@@ -587,7 +586,7 @@ impl<G: Glue> Model for TableModel<G> {
             t: self.t,
             inputs: &self.inputs,
             params: Params {
-                layout: self.layout,
+                layout: &self.layout,
                 reals: &self.reals,
                 ints: &self.ints,
             },
@@ -634,7 +633,7 @@ impl<G: Glue> Model for TableModel<G> {
 
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
         let bad = |why: &str| Error::Fmi(format!("FMU state does not fit this model: {why}"));
-        let l = self.layout;
+        let l = &self.layout;
         if s.ints.len() != l.ints.len() {
             return Err(bad("wrong number of Integer parameters"));
         }
@@ -667,22 +666,15 @@ impl<G: Glue> Model for TableModel<G> {
             ints: &ints,
         })?;
         glue.set_state(&s.reals[pos..])?;
-        *self = TableModel {
-            layout: l,
-            reals,
-            ints,
-            inputs,
-            t,
-            glue,
-            conflict: None,
-            cache: RefCell::new(OutputCache::new(l.outputs.len())),
-        };
+        (self.reals, self.ints, self.inputs, self.t) = (reals, ints, inputs, t);
+        self.glue = glue;
+        self.conflict = None;
+        self.cache.get_mut().forget();
         Ok(())
     }
 
     fn reset(&mut self) {
-        let l = self.layout;
-        if let Ok(fresh) = TableModel::from_layout(l) {
+        if let Ok(fresh) = TableModel::from_table(self.layout.table) {
             *self = fresh;
         }
     }

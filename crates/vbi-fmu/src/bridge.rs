@@ -9,9 +9,9 @@
 use std::cell::RefCell;
 use std::sync::OnceLock;
 
-use crate::adapter::{Ctx, Glue, Layout, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, Mask, Params, TableModel};
 use crate::model::InputPoly;
-use crate::variables::{contact_name, intern, leak_names, leak_table, Check, Table, Variable};
+use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
 use vbi_physics::fe_modal::MAX_MODAL_ELEMENTS;
 use vbi_physics::{
@@ -116,86 +116,159 @@ static PARAMETERS: &[Variable] = &[
     .bounds(Some(0.0), Some(MAX_MODAL_ELEMENTS as f64)),
 ];
 
-/// The rows of the `n`-contact Bridge: parameters, the contacts' inputs, their outputs, midspan.
-fn rows(n: usize) -> Vec<Variable> {
-    let mut v = PARAMETERS.to_vec();
+/// The names and dependencies of the contacts of a Bridge with several contacts (static text:
+/// the tables hold no heap memory, so nothing is left behind when the library is unloaded).
+macro_rules! contact_names {
+    ($($k:literal)*) => {
+        /// `contact[k].F`, `.x`, `.vx`, `.w`, `.v` of contact k = 1..=64 (index k − 1).
+        static NAMES: [[&str; 5]; MAX_CONTACTS] = [$([
+            concat!("contact[", $k, "].F"),
+            concat!("contact[", $k, "].x"),
+            concat!("contact[", $k, "].vx"),
+            concat!("contact[", $k, "].w"),
+            concat!("contact[", $k, "].v"),
+        ]),*];
+        /// The inputs contact k's `w` depends on.
+        static DEPS_W: [[&str; 1]; MAX_CONTACTS] = [$([concat!("contact[", $k, "].x")]),*];
+        /// The inputs contact k's `v` depends on.
+        static DEPS_V: [[&str; 2]; MAX_CONTACTS] =
+            [$([concat!("contact[", $k, "].x"), concat!("contact[", $k, "].vx")]),*];
+        /// F and x of every contact in order: `midspan.a` of K contacts depends on the first 2K.
+        static FORCES: [&str; 2 * MAX_CONTACTS] =
+            [$(concat!("contact[", $k, "].F"), concat!("contact[", $k, "].x")),*];
+    };
+}
+
+contact_names!(
+    1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32
+    33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60 61 62 63 64
+);
+
+/// The one-contact Bridge's names (today's, `contact.*`) and dependencies.
+static ONE_NAMES: [&str; 5] = [
+    "contact.F",
+    "contact.x",
+    "contact.vx",
+    "contact.w",
+    "contact.v",
+];
+static ONE_DEPS_W: [&str; 1] = ["contact.x"];
+static ONE_DEPS_V: [&str; 2] = ["contact.x", "contact.vx"];
+static ONE_FORCES: [&str; 2] = ["contact.F", "contact.x"];
+
+/// Rows of a Bridge with `n` contacts.
+fn row_count(n: usize) -> usize {
+    PARAMETERS.len() + 5 * n + 3
+}
+
+/// Most rows of a Bridge table.
+const MAX_ROWS: usize = 9 + 5 * MAX_CONTACTS + 3;
+
+/// Names of contact `k` (1-based) among `n`: `[F, x, vx, w, v]`, and the dependencies of its
+/// `w` and `v`.
+fn names(
+    n: usize,
+    k: usize,
+) -> (
+    &'static [&'static str; 5],
+    &'static [&'static str],
+    &'static [&'static str],
+) {
+    if n == 1 {
+        (&ONE_NAMES, &ONE_DEPS_W, &ONE_DEPS_V)
+    } else {
+        (&NAMES[k - 1], &DEPS_W[k - 1], &DEPS_V[k - 1])
+    }
+}
+
+/// The rows of the `n`-contact Bridge: parameters, the contacts' inputs, their outputs, midspan
+/// (unused rows at the end of the buffer).
+fn rows(n: usize) -> [Variable; MAX_ROWS] {
+    let mut v = [PARAMETERS[0]; MAX_ROWS];
+    v[..PARAMETERS.len()].copy_from_slice(PARAMETERS);
+    let mut i = PARAMETERS.len();
+    let mut push = |row: Variable| {
+        v[i] = row;
+        i += 1;
+    };
+    let speed = if n == 1 {
+        "Contact speed along the track (moves contact.x within a step)"
+    } else {
+        "Contact speed along the track (moves the contact's position within a step)"
+    };
     for k in 1..=n {
-        let [f, x, vx, _, _] = contact_vrs(n, k);
-        v.extend([
-            Variable::input(
-                contact_name(n, k, "F"),
-                f,
-                "N",
-                0.0,
-                "Contact force on the beam, positive downward",
-            ),
-            Variable::input(
-                contact_name(n, k, "x"),
-                x,
-                "m",
-                0.0,
-                "Contact position along the track (on the span for 0 <= x <= L)",
-            ),
-            Variable::input(
-                contact_name(n, k, "vx"),
-                vx,
-                "m/s",
-                0.0,
-                intern(format!(
-                    "Contact speed along the track (moves {} within a step)",
-                    contact_name(n, k, "x")
-                )),
-            ),
-        ]);
+        let ([f, x, vx, _, _], [nf, nx, nvx, _, _]) = (contact_vrs(n, k), names(n, k).0);
+        push(Variable::input(
+            nf,
+            f,
+            "N",
+            0.0,
+            "Contact force on the beam, positive downward",
+        ));
+        push(Variable::input(
+            nx,
+            x,
+            "m",
+            0.0,
+            "Contact position along the track (on the span for 0 <= x <= L)",
+        ));
+        push(Variable::input(nvx, vx, "m/s", 0.0, speed));
     }
     for k in 1..=n {
         let [_, _, _, w, wd] = contact_vrs(n, k);
-        let (x, vx) = (contact_name(n, k, "x"), contact_name(n, k, "vx"));
-        v.extend([
-            Variable::output(
-                contact_name(n, k, "w"),
-                w,
-                "m",
-                "Beam deflection at the contact, positive downward (0 off the span)",
-                leak_names(vec![x]),
-            ),
-            Variable::output(
-                contact_name(n, k, "v"),
-                wd,
-                "m/s",
-                "Total time derivative of the deflection seen by the moving contact",
-                leak_names(vec![x, vx]),
-            ),
-        ]);
+        let (nm, deps_w, deps_v) = names(n, k);
+        push(Variable::output(
+            nm[3],
+            w,
+            "m",
+            "Beam deflection at the contact, positive downward (0 off the span)",
+            deps_w,
+        ));
+        push(Variable::output(
+            nm[4],
+            wd,
+            "m/s",
+            "Total time derivative of the deflection seen by the moving contact",
+            deps_v,
+        ));
     }
-    let forces: Vec<&'static str> = (1..=n)
-        .flat_map(|k| [contact_name(n, k, "F"), contact_name(n, k, "x")])
-        .collect();
-    v.extend([
-        Variable::output("midspan.w", VR_MID_W, "m", "Midspan deflection", &[]),
-        Variable::output(
-            "midspan.a",
-            VR_MID_A,
-            "m/s2",
-            "Midspan acceleration",
-            leak_names(forces),
-        ),
-        Variable::output("midspan.v", VR_MID_V, "m/s", "Midspan velocity", &[]),
-    ]);
+    let forces: &'static [&'static str] = if n == 1 {
+        &ONE_FORCES
+    } else {
+        &FORCES[..2 * n]
+    };
+    push(Variable::output(
+        "midspan.w",
+        VR_MID_W,
+        "m",
+        "Midspan deflection",
+        &[],
+    ));
+    push(Variable::output(
+        "midspan.a",
+        VR_MID_A,
+        "m/s2",
+        "Midspan acceleration",
+        forces,
+    ));
+    push(Variable::output(
+        "midspan.v",
+        VR_MID_V,
+        "m/s",
+        "Midspan velocity",
+        &[],
+    ));
     v
 }
 
-/// The table and layout of the `n`-contact Bridge (built once per n).
-pub fn layout(n: usize) -> Result<&'static Layout> {
-    static LAYOUTS: OnceLock<Vec<OnceLock<&'static Layout>>> = OnceLock::new();
-    check_contacts(n)?;
-    let all = LAYOUTS.get_or_init(|| (0..MAX_CONTACTS).map(|_| OnceLock::new()).collect());
-    Ok(all[n - 1].get_or_init(|| Layout::leak(leak_table(rows(n)))))
-}
-
-/// The variable table of the `n`-contact Bridge.
+/// The variable table of the `n`-contact Bridge (built once per n, in static memory).
 pub fn table(n: usize) -> Result<Table> {
-    Ok(layout(n)?.table())
+    static TABLES: [OnceLock<[Variable; MAX_ROWS]>; MAX_CONTACTS] =
+        [const { OnceLock::new() }; MAX_CONTACTS];
+    check_contacts(n)?;
+    Ok(Table(
+        &TABLES[n - 1].get_or_init(|| rows(n))[..row_count(n)],
+    ))
 }
 
 /// Refuses a contact count outside 1..=[`MAX_CONTACTS`].
@@ -400,7 +473,7 @@ impl TableModel<BridgeGlue> {
 
     /// A fresh Bridge with `n` contacts.
     pub fn with_contacts(n: usize) -> Result<Self> {
-        TableModel::from_layout(layout(n)?)
+        TableModel::from_table(table(n)?)
     }
 
     /// Number of contacts.

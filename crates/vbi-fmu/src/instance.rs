@@ -94,9 +94,9 @@ impl ModelKind {
     }
     pub fn table(self) -> Table {
         match self {
-            ModelKind::Bridge(c) => crate::bridge::layout(c.get())
-                .expect("Contacts is a valid contact count")
-                .table(),
+            ModelKind::Bridge(c) => {
+                crate::bridge::table(c.get()).expect("Contacts is a valid contact count")
+            }
             ModelKind::Vehicle => Table(crate::vehicle::VARIABLES),
             ModelKind::MovingForce => Table(crate::moving_force::VARIABLES),
         }
@@ -115,20 +115,40 @@ impl ModelKind {
 /// The Bridge GUIDs of K > 1 contacts: this prefix, K as four hex digits, `}`.
 const BRIDGE_GUID_PREFIX: &str = "{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e";
 
-/// GUID of the Bridge with `k` contacts (1..=64): [`BRIDGE_GUID`] for one contact (today's),
-/// `{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e00KK}` (K in hex) for K > 1.
+/// GUID of the Bridge with `k` contacts (1..=64, clamped): [`BRIDGE_GUID`] for one contact
+/// (today's), `{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e00KK}` (K in hex) for K > 1. Static text: the
+/// library holds no heap memory of its own.
 pub fn bridge_guid(k: usize) -> &'static str {
-    use std::sync::OnceLock;
-    static GUIDS: OnceLock<Vec<String>> = OnceLock::new();
-    let all = GUIDS.get_or_init(|| {
-        (1..=crate::bridge::MAX_CONTACTS)
-            .map(|k| match k {
-                1 => BRIDGE_GUID.to_string(),
-                k => format!("{BRIDGE_GUID_PREFIX}{k:04x}}}"),
-            })
-            .collect()
-    });
-    &all[k.clamp(1, all.len()) - 1]
+    const fn hex(d: usize) -> u8 {
+        b"0123456789abcdef"[d & 15]
+    }
+    /// The GUIDs' bytes, `BRIDGE_GUID_PREFIX` + 4 hex digits + `}` (38 bytes each).
+    const ALL: [[u8; 38]; crate::bridge::MAX_CONTACTS] = {
+        let p = BRIDGE_GUID_PREFIX.as_bytes();
+        let mut all = [[0u8; 38]; crate::bridge::MAX_CONTACTS];
+        let mut k = 0;
+        while k < crate::bridge::MAX_CONTACTS {
+            let mut i = 0;
+            while i < p.len() {
+                all[k][i] = p[i];
+                i += 1;
+            }
+            let n = k + 1;
+            all[k][33] = hex(n >> 12);
+            all[k][34] = hex(n >> 8);
+            all[k][35] = hex(n >> 4);
+            all[k][36] = hex(n);
+            all[k][37] = b'}';
+            k += 1;
+        }
+        all
+    };
+    static GUIDS: [[u8; 38]; crate::bridge::MAX_CONTACTS] = ALL;
+    match k {
+        0 | 1 => BRIDGE_GUID,
+        k => std::str::from_utf8(&GUIDS[k.min(crate::bridge::MAX_CONTACTS) - 1])
+            .unwrap_or(BRIDGE_GUID),
+    }
 }
 
 /// One of the three models. An enum rather than `Box<dyn Model>` so that each FMI call

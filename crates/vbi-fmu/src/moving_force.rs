@@ -1,9 +1,7 @@
 //! The MovingForce FMU: a constant force P moving at constant speed v from x0 (no inputs): its
 //! variable table and the glue over [`vbi_physics::MovingForce`].
 
-use std::sync::OnceLock;
-
-use crate::adapter::{Ctx, Glue, Layout, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, Mask, Params, TableModel};
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
 use vbi_physics::{Motion, MovingForce};
@@ -40,12 +38,6 @@ pub static VARIABLES: &[Variable] = &[
     Variable::output("contact.x", VR_X, "m", "Position x0 + v t", &[]),
     Variable::output("contact.vx", VR_VX, "m/s", "Speed v", &[]),
 ];
-
-/// The MovingForce's table digested for the generic model.
-pub fn layout() -> &'static Layout {
-    static L: OnceLock<&'static Layout> = OnceLock::new();
-    L.get_or_init(|| Layout::leak(Table(VARIABLES)))
-}
 
 /// The MovingForce's glue: the force and its motion.
 pub struct MovingForceGlue {
@@ -106,6 +98,6 @@ impl Default for TableModel<MovingForceGlue> {
 impl TableModel<MovingForceGlue> {
     /// A fresh MovingForce with the table's defaults (P = M g at 160 km/h).
     pub fn new() -> Self {
-        TableModel::from_layout(layout()).expect("the default MovingForce is valid")
+        TableModel::from_table(Table(VARIABLES)).expect("the default MovingForce is valid")
     }
 }

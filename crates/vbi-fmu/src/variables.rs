@@ -1,9 +1,6 @@
 //! The variable table of an FMU model: one row per variable, the single source of the XML, the
 //! documentation and the get/set checks.
 
-use std::collections::HashSet;
-use std::sync::Mutex;
-
 use vbi_core::{check_finite, check_non_negative, check_positive, Error, Result};
 
 /// FMI 2.0 base type of a variable.
@@ -118,7 +115,7 @@ impl Check {
 }
 
 /// One variable of a model.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Variable {
     /// Structured name, e.g. `contact.F`.
     pub name: &'static str,
@@ -238,40 +235,6 @@ impl Variable {
         self.check = check;
         self
     }
-}
-
-/// `s` as a `&'static str`, stored once per distinct text for the life of the process: the names
-/// of generated tables (`contact[3].F`) live as long as the static ones.
-pub fn intern(s: String) -> &'static str {
-    static NAMES: Mutex<Option<HashSet<&'static str>>> = Mutex::new(None);
-    let mut g = NAMES.lock().unwrap_or_else(|e| e.into_inner());
-    let set = g.get_or_insert_with(HashSet::new);
-    if let Some(&n) = set.get(s.as_str()) {
-        return n;
-    }
-    let n: &'static str = Box::leak(s.into_boxed_str());
-    set.insert(n);
-    n
-}
-
-/// Structured name of `field` of contact `k` (1-based) among `n` contacts: `contact.F` for one
-/// contact, `contact[k].F` for several (FMI 2.0 structured names, arrays 1-based).
-pub fn contact_name(n: usize, k: usize, field: &str) -> &'static str {
-    if n == 1 {
-        intern(format!("contact.{field}"))
-    } else {
-        intern(format!("contact[{k}].{field}"))
-    }
-}
-
-/// A generated table, stored for the life of the process (one per generated model variant).
-pub fn leak_table(vars: Vec<Variable>) -> Table {
-    Table(Box::leak(vars.into_boxed_slice()))
-}
-
-/// A dependency list of a generated table, stored for the life of the process.
-pub fn leak_names(names: Vec<&'static str>) -> &'static [&'static str] {
-    Box::leak(names.into_boxed_slice())
 }
 
 /// O(1) look-up of a table's variables by value reference (value references are small integers):

@@ -2,9 +2,7 @@
 //! driven by the bridge's contact deflection (`contact.w`, `contact.v`), exact body step: its
 //! variable table and the glue over [`vbi_physics::VehicleStepper`].
 
-use std::sync::OnceLock;
-
-use crate::adapter::{Ctx, Glue, Layout, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, Mask, Params, TableModel};
 use crate::model::InputPoly;
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
@@ -76,12 +74,6 @@ pub static VARIABLES: &[Variable] = &[
         &["contact.w", "contact.v"],
     ),
 ];
-
-/// The Vehicle's table digested for the generic model.
-pub fn layout() -> &'static Layout {
-    static L: OnceLock<&'static Layout> = OnceLock::new();
-    L.get_or_init(|| Layout::leak(Table(VARIABLES)))
-}
 
 /// The Vehicle's physics glue: the body and its exact stepper.
 pub struct VehicleGlue {
@@ -180,7 +172,7 @@ impl Default for TableModel<VehicleGlue> {
 impl TableModel<VehicleGlue> {
     /// A fresh Vehicle with the table's defaults (the seed's vehicle at 160 km/h).
     pub fn new() -> Self {
-        TableModel::from_layout(layout()).expect("the default Vehicle is valid")
+        TableModel::from_table(Table(VARIABLES)).expect("the default Vehicle is valid")
     }
 }
 
