@@ -62,7 +62,7 @@ impl Slot {
 }
 
 /// Most outputs a table may have (the width of a [`Mask`]).
-pub const MAX_OUTPUTS: usize = 256;
+pub const MAX_OUTPUTS: usize = 192;
 
 /// A set of outputs, by their index among the table's outputs.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
