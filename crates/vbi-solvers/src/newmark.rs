@@ -102,6 +102,12 @@ impl Newmark {
     }
 
     /// One step of length `h` to time `t_next`.
+    ///
+    /// Written for the new acceleration (predictor u* = u + h v + h²(½ − β) a, v* = v + h(1 − γ) a;
+    /// (M + γh C + βh² K) a' = P − C v* − K u*; u' = u* + βh² a', v' = v* + γh a'), which is
+    /// algebraically the textbook displacement form but well conditioned as h → 0: the displacement
+    /// form recovers a' from 1/(βh²)·(u' − u), so its round-off grows like ε|u|/h² and, at
+    /// h = 1e-7 s, moved the seed's peak by 5e-5 of itself.
     pub fn step<P: SecondOrderProblem + ?Sized>(
         &mut self,
         p: &mut P,
@@ -110,35 +116,27 @@ impl Newmark {
     ) -> Result<()> {
         let Params { beta, gamma } = self.params;
         let n = self.u.len();
-        let a0 = 1.0 / (beta * h * h);
-        let a1 = gamma / (beta * h);
-        let a2 = 1.0 / (beta * h);
-        let a3 = 1.0 / (2.0 * beta) - 1.0;
-        let a4 = gamma / beta - 1.0;
-        let a5 = h * (gamma / (2.0 * beta) - 1.0);
+        let (bh2, gh) = (beta * h * h, gamma * h);
+        // Predictors: un holds u*, t1 holds v*.
         for i in 0..n {
-            self.t1[i] = a0 * self.u[i] + a2 * self.v[i] + a3 * self.a[i];
+            self.un[i] = self.u[i] + h * self.v[i] + h * h * (0.5 - beta) * self.a[i];
+            self.t1[i] = self.v[i] + h * (1.0 - gamma) * self.a[i];
         }
-        p.mass_mul(t_next, &self.t1, &mut self.rhs);
-        for i in 0..n {
-            self.t1[i] = a1 * self.u[i] + a4 * self.v[i] + a5 * self.a[i];
-        }
+        p.load(t_next, &mut self.rhs);
         p.damping_mul(t_next, &self.t1, &mut self.t2);
         for i in 0..n {
-            self.rhs[i] += self.t2[i];
+            self.rhs[i] -= self.t2[i];
         }
-        p.load(t_next, &mut self.t2);
+        p.stiffness_mul(t_next, &self.un, &mut self.t2);
         for i in 0..n {
-            self.rhs[i] += self.t2[i];
+            self.rhs[i] -= self.t2[i];
         }
-        p.solve_combination(t_next, a0, a1, 1.0, &self.rhs, &mut self.un)?;
+        p.solve_combination(t_next, 1.0, gh, bh2, &self.rhs, &mut self.a)?;
         for i in 0..n {
-            let an = a0 * (self.un[i] - self.u[i]) - a2 * self.v[i] - a3 * self.a[i];
-            self.v[i] += h * ((1.0 - gamma) * self.a[i] + gamma * an);
-            self.a[i] = an;
-            self.u[i] = self.un[i];
+            self.u[i] = self.un[i] + bh2 * self.a[i];
+            self.v[i] = self.t1[i] + gh * self.a[i];
         }
-        if self.u.iter().any(|x| !x.is_finite()) {
+        if self.u.iter().chain(&self.v).any(|x| !x.is_finite()) {
             return Err(Error::Solver(format!(
                 "Newmark solution became non-finite at t = {t_next}"
             )));
@@ -290,5 +288,66 @@ impl<P: DenseSecondOrder> SecondOrderProblem for Dense<P> {
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.problem.breakpoints()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ü + ω² u = 0 with unit mass, no damping.
+    struct Sdof(f64);
+
+    impl SecondOrderProblem for Sdof {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn mass_mul(&self, _t: f64, x: &[f64], out: &mut [f64]) {
+            out[0] = x[0];
+        }
+        fn damping_mul(&self, _t: f64, _x: &[f64], out: &mut [f64]) {
+            out[0] = 0.0;
+        }
+        fn stiffness_mul(&self, _t: f64, x: &[f64], out: &mut [f64]) {
+            out[0] = self.0 * self.0 * x[0];
+        }
+        fn load(&self, _t: f64, out: &mut [f64]) {
+            out[0] = 0.0;
+        }
+        fn solve_combination(
+            &mut self,
+            _t: f64,
+            a: f64,
+            b: f64,
+            c: f64,
+            rhs: &[f64],
+            x: &mut [f64],
+        ) -> Result<()> {
+            let _ = b;
+            x[0] = rhs[0] / (a + c * self.0 * self.0);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn tiny_steps_do_not_accumulate_round_off() {
+        // The seed's first mode (ω ≈ 26 rad/s, amplitude 6.6 mm) over 0.1 s in steps of 1e-7 s.
+        // Average acceleration's own error here is (ωh)²/12 of the phase, ~1e-13: whatever the
+        // solution misses beyond that is round-off. Measured: the displacement form (a' from
+        // (u' − u)/(βh²)) 6.4e-8 of the amplitude, the acceleration form 1.0e-12.
+        let (w, u0) = (26.0, 6.6e-3);
+        let grid = Grid::new(0.0, 0.1, 1e-3).unwrap();
+        let mut worst: f64 = 0.0;
+        integrate(
+            &mut Sdof(w),
+            Params::default(),
+            &[u0],
+            &[0.0],
+            &grid,
+            10_000,
+            |t, u, _, _| worst = worst.max((u[0] - u0 * (w * t).cos()).abs() / u0),
+        )
+        .unwrap();
+        assert!(worst < 1e-8, "relative error {worst:e}");
     }
 }
