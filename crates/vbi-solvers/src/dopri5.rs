@@ -28,6 +28,16 @@ impl Default for Options {
     }
 }
 
+/// Dormand–Prince 5(4)'s stability interval on the negative real axis (|hλ| ≤ 3.3; about the same
+/// along the imaginary axis): on a stiff problem the step cannot exceed 3.3/ρ whatever the tolerance.
+pub const STABILITY_BOUND: f64 = 3.3;
+
+/// The fewest steps Dormand–Prince can take over `span` seconds on a problem whose Jacobian has
+/// spectral radius `rho` ([`crate::spectral_radius`]): span·ρ / [`STABILITY_BOUND`].
+pub fn stability_limited_steps(rho: f64, span: f64) -> f64 {
+    span * rho / STABILITY_BOUND
+}
+
 /// Work counters of a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {
@@ -106,6 +116,17 @@ pub fn integrate<P: OdeProblem + ?Sized>(
             "atol",
             format!("must be > 0, got {}", opts.atol),
         ));
+    }
+    let rho = crate::spectral_radius_over(p, grid, y0);
+    let least = stability_limited_steps(rho, grid.t_end() - grid.t0);
+    if least > opts.max_steps as f64 {
+        return Err(Error::Solver(format!(
+            "dopri5: the problem is stiff (fastest mode |λ| ≈ {rho:.3e} 1/s keeps every step \
+             below {:.3e} s): at least {least:.2e} steps, over the budget of {}; use an implicit \
+             method (newmark)",
+            STABILITY_BOUND / rho,
+            opts.max_steps
+        )));
     }
     let z = || vec![0.0; n];
     let mut w = Work {
@@ -316,5 +337,51 @@ fn build_dense(h: f64, y: &[f64], w: &mut Work) {
                 + D5 * k[4][i]
                 + D6 * k[5][i]
                 + D7 * k[6][i]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ÿ = −ω² y.
+    struct Oscillator(f64);
+
+    impl OdeProblem for Oscillator {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = y[1];
+            dy[1] = -self.0 * self.0 * y[0];
+        }
+    }
+
+    #[test]
+    fn a_problem_too_stiff_for_the_step_budget_is_refused_up_front() {
+        // ω = 1e7 rad/s over 10 s needs at least 10·1e7/3.3 = 3e7 steps: over the 1e7 budget,
+        // refused before the first step (it ran for minutes to the budget before).
+        let grid = Grid::new(0.0, 10.0, 0.01).unwrap();
+        let mut calls = 0;
+        let e = integrate(
+            &Oscillator(1e7),
+            &[1.0, 0.0],
+            &grid,
+            &Options::default(),
+            |_, _| calls += 1,
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(calls, 0);
+        assert!(e.contains("stiff") && e.contains("newmark"), "{e}");
+        // ω = 1e3: 3e3 steps at least, runs.
+        integrate(
+            &Oscillator(1e3),
+            &[1.0, 0.0],
+            &grid,
+            &Options::default(),
+            |_, _| (),
+        )
+        .unwrap();
     }
 }

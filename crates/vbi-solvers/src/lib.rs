@@ -57,6 +57,61 @@ pub trait SecondOrderProblem {
     }
 }
 
+/// An estimate of the spectral radius of the Jacobian ∂f/∂y of `p` at (t, y): the largest |λ|, the
+/// frequency that limits an explicit method's step. Power iteration on finite-difference
+/// Jacobian–vector products (f is evaluated 41 times); the growth per iteration is averaged
+/// geometrically over the last 20, so a dominant complex pair (an oscillator, λ = −ζω ± iω√(1−ζ²),
+/// |λ| = ω) converges as well as a real eigenvalue. 0 when f does not depend on y.
+pub fn spectral_radius<P: OdeProblem + ?Sized>(p: &P, t: f64, y: &[f64]) -> f64 {
+    const ITERATIONS: usize = 40;
+    const AVERAGED: usize = 20;
+    let n = y.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut f0 = vec![0.0; n];
+    p.rhs(t, y, &mut f0);
+    // A start vector with a component along every eigenvector (deterministic, not symmetric).
+    let mut v: Vec<f64> = (0..n)
+        .map(|i| 1.0 + 0.5 * ((i as f64) * 0.737).sin())
+        .collect();
+    let norm = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let n0 = norm(&v);
+    v.iter_mut().for_each(|a| *a /= n0);
+    let eps = f64::EPSILON.sqrt() * (1.0 + norm(y));
+    let (mut yp, mut fv) = (vec![0.0; n], vec![0.0; n]);
+    let mut log_sum = 0.0;
+    for k in 0..ITERATIONS {
+        for i in 0..n {
+            yp[i] = y[i] + eps * v[i];
+        }
+        p.rhs(t, &yp, &mut fv);
+        for i in 0..n {
+            fv[i] = (fv[i] - f0[i]) / eps;
+        }
+        let g = norm(&fv);
+        if !(g.is_finite() && g > 0.0) {
+            return if g.is_finite() { 0.0 } else { f64::INFINITY };
+        }
+        if k >= ITERATIONS - AVERAGED {
+            log_sum += g.ln();
+        }
+        for i in 0..n {
+            v[i] = fv[i] / g;
+        }
+    }
+    (log_sum / AVERAGED as f64).exp()
+}
+
+/// [`spectral_radius`] in the middle of every segment between breakpoints over the grid (the
+/// Jacobian changes where the right-hand side jumps), the largest of them.
+pub fn spectral_radius_over<P: OdeProblem + ?Sized>(p: &P, grid: &Grid, y: &[f64]) -> f64 {
+    segments(grid.t0, grid.t_end(), &p.breakpoints())
+        .iter()
+        .map(|s| spectral_radius(p, s.clamp(0.5 * (s.a + s.b)), y))
+        .fold(0.0, f64::max)
+}
+
 /// An integration segment between breakpoints; stage times are kept strictly inside at its ends
 /// that are breakpoints, so a discontinuous right-hand side is evaluated on the correct side.
 #[derive(Clone, Copy, Debug)]

@@ -163,10 +163,15 @@ pub fn integrate<P: SecondOrderProblem + ?Sized>(
     observe(grid.t0, &s.u, &s.v, &s.a);
     let h_nominal = grid.dt / substeps.max(1) as f64;
     for i in 0..grid.n {
-        for seg in segments(grid.t(i), grid.t(i + 1), &breaks) {
+        let segs = segments(grid.t(i), grid.t(i + 1), &breaks);
+        let whole = segs.len() == 1;
+        for seg in segs {
             let len = seg.b - seg.a;
             let m = ((len / h_nominal) - 1e-9).ceil().max(1.0) as usize;
-            let h = len / m as f64;
+            // Every whole interval takes bit-identical steps (grid.dt/m, not len/m that differs
+            // from interval to interval in the last bits), so a problem that caches its
+            // factorization by step length finds it again.
+            let h = if whole { grid.dt } else { len } / m as f64;
             if seg.a_is_break && seg.a > grid.t0 {
                 s.equilibrium_acceleration(p, seg.clamp(seg.a))?;
             }
@@ -204,11 +209,41 @@ pub trait DenseSecondOrder {
 /// M, C, K and P assembled at one time.
 type Assembled = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DVector<f64>);
 
-/// Adapter: dense assembly + LU solve of the effective matrix each step.
+/// Up to this many DOFs, [`Dense`] factors the effective matrix at every step (n³/3 is cheap).
+pub const DIRECT_MAX_DIM: usize = 48;
+
+/// GMRES iterations [`Dense`] tries with a frozen factorization before it factors anew.
+const GMRES_MAX_ITER: usize = 16;
+
+/// Relative residual at which GMRES stops (the direct solve reaches ~1e-16).
+const GMRES_TOL: f64 = 1e-14;
+
+/// Frozen factorizations [`Dense`] keeps (one per step length: the regular one and those of the
+/// shorter steps that land on breakpoints).
+const FROZEN_MAX: usize = 3;
+
+/// An LU factorization of a M + b C + c K at an earlier time, keyed by (a, b, c).
+struct Frozen {
+    key: [u64; 3],
+    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+}
+
+/// Adapter: dense assembly and a solve of the effective matrix S(t) = a M + b C + c K each step.
+///
+/// Up to [`DIRECT_MAX_DIM`] DOFs S(t) is LU-factored every step. Above, the LU of S at an earlier
+/// time with the same (a, b, c) preconditions GMRES on S(t): where the time dependence of the
+/// matrices has low rank r (a moving contact on a modal bridge: r ≤ 4 whatever the number of
+/// modes) GMRES converges in r + 1 iterations, so a step costs O(n²) instead of O(n³) (1000 modes:
+/// ~10 ms per step instead of ~300 ms). When it has not converged to a relative residual of 1e-14
+/// within 16 iterations, S(t) is factored anew and becomes the preconditioner.
 pub struct Dense<P: DenseSecondOrder> {
     pub problem: P,
     cache_t: std::cell::Cell<f64>,
     m: std::cell::RefCell<Assembled>,
+    frozen: Vec<Frozen>,
+    /// The effective matrix of the current step.
+    eff: DMatrix<f64>,
+    factorizations: usize,
 }
 
 impl<P: DenseSecondOrder> Dense<P> {
@@ -223,7 +258,15 @@ impl<P: DenseSecondOrder> Dense<P> {
                 DMatrix::zeros(n, n),
                 DVector::zeros(n),
             )),
+            frozen: Vec::new(),
+            eff: DMatrix::zeros(n, n),
+            factorizations: 0,
         }
+    }
+    /// LU factorizations of the effective matrix so far (one per solve up to
+    /// [`DIRECT_MAX_DIM`] DOFs; above, one per step length plus one per GMRES that did not converge).
+    pub fn factorizations(&self) -> usize {
+        self.factorizations
     }
     fn ensure(&self, t: f64) {
         if self.cache_t.get().to_bits() != t.to_bits() {
@@ -245,9 +288,73 @@ impl<P: DenseSecondOrder> Dense<P> {
             1 => &g.1,
             _ => &g.2,
         };
-        let r = mat * DVector::from_column_slice(x);
-        out.copy_from_slice(r.as_slice());
+        let n = x.len();
+        let mut o = nalgebra::DVectorViewMut::from_slice(out, n);
+        o.gemv(1.0, mat, &nalgebra::DVectorView::from_slice(x, n), 0.0);
     }
+}
+
+/// Solves S x = b by GMRES right-preconditioned with `lu` (x from 0, modified Gram–Schmidt,
+/// Givens rotations); Some(x) when the true residual is at most `GMRES_TOL` of |b|.
+fn gmres(
+    s: &DMatrix<f64>,
+    lu: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    b: &DVector<f64>,
+) -> Option<DVector<f64>> {
+    let beta = b.norm();
+    if beta == 0.0 {
+        return Some(DVector::zeros(b.len()));
+    }
+    let m = GMRES_MAX_ITER;
+    let mut v = vec![b / beta];
+    let mut z: Vec<DVector<f64>> = Vec::with_capacity(m);
+    let mut h = DMatrix::<f64>::zeros(m + 1, m);
+    let (mut cs, mut sn) = (vec![0.0; m], vec![0.0; m]);
+    let mut g = DVector::<f64>::zeros(m + 1);
+    g[0] = beta;
+    let mut k = 0;
+    while k < m {
+        let zk = lu.solve(&v[k])?;
+        let mut w = s * &zk;
+        z.push(zk);
+        for i in 0..=k {
+            h[(i, k)] = w.dot(&v[i]);
+            w.axpy(-h[(i, k)], &v[i], 1.0);
+        }
+        h[(k + 1, k)] = w.norm();
+        for i in 0..k {
+            let t = cs[i] * h[(i, k)] + sn[i] * h[(i + 1, k)];
+            h[(i + 1, k)] = -sn[i] * h[(i, k)] + cs[i] * h[(i + 1, k)];
+            h[(i, k)] = t;
+        }
+        let r = h[(k, k)].hypot(h[(k + 1, k)]);
+        if !(r.is_finite() && r > 0.0) {
+            return None;
+        }
+        (cs[k], sn[k]) = (h[(k, k)] / r, h[(k + 1, k)] / r);
+        h[(k, k)] = r;
+        h[(k + 1, k)] = 0.0;
+        g[k + 1] = -sn[k] * g[k];
+        g[k] *= cs[k];
+        let hn = w.norm();
+        v.push(w / if hn > 0.0 { hn } else { 1.0 });
+        k += 1;
+        if g[k].abs() <= GMRES_TOL * beta {
+            break;
+        }
+    }
+    // Back substitution of the k × k triangle, then x = Σ y_i z_i.
+    let mut y = vec![0.0; k];
+    for i in (0..k).rev() {
+        let sum: f64 = (i + 1..k).map(|j| h[(i, j)] * y[j]).sum();
+        y[i] = (g[i] - sum) / h[(i, i)];
+    }
+    let mut x = DVector::<f64>::zeros(b.len());
+    for (yi, zi) in y.iter().zip(&z) {
+        x.axpy(*yi, zi, 1.0);
+    }
+    let res = (b - s * &x).norm();
+    (res <= 10.0 * GMRES_TOL * beta).then_some(x)
 }
 
 impl<P: DenseSecondOrder> SecondOrderProblem for Dense<P> {
@@ -278,12 +385,42 @@ impl<P: DenseSecondOrder> SecondOrderProblem for Dense<P> {
     ) -> Result<()> {
         self.ensure(t);
         let g = self.m.borrow();
-        let eff = &g.0 * a + &g.1 * b + &g.2 * c;
-        let sol = eff
-            .lu()
-            .solve(&DVector::from_column_slice(rhs))
-            .ok_or_else(|| Error::Solver(format!("singular effective matrix at t = {t}")))?;
+        let eff = &mut self.eff;
+        for (((e, m), d), k) in eff
+            .iter_mut()
+            .zip(g.0.iter())
+            .zip(g.1.iter())
+            .zip(g.2.iter())
+        {
+            *e = a * m + b * d + c * k;
+        }
+        let eff = &self.eff;
+        let rhs = DVector::from_column_slice(rhs);
+        let key = [a.to_bits(), b.to_bits(), c.to_bits()];
+        let frozen = eff.nrows() > DIRECT_MAX_DIM;
+        let slot = self.frozen.iter().position(|f| f.key == key);
+        if let Some(i) = slot.filter(|_| frozen) {
+            if let Some(sol) = gmres(eff, &self.frozen[i].lu, &rhs) {
+                x.copy_from_slice(sol.as_slice());
+                return Ok(());
+            }
+        }
+        let singular = || Error::Solver(format!("singular effective matrix at t = {t}"));
+        let lu = eff.clone().lu();
+        self.factorizations += 1;
+        let sol = lu.solve(&rhs).ok_or_else(singular)?;
         x.copy_from_slice(sol.as_slice());
+        if frozen {
+            match slot {
+                Some(i) => self.frozen[i].lu = lu,
+                None => {
+                    if self.frozen.len() >= FROZEN_MAX {
+                        self.frozen.remove(0);
+                    }
+                    self.frozen.push(Frozen { key, lu });
+                }
+            }
+        }
         Ok(())
     }
     fn breakpoints(&self) -> Vec<f64> {
@@ -327,6 +464,120 @@ mod tests {
             x[0] = rhs[0] / (a + c * self.0 * self.0);
             Ok(())
         }
+    }
+
+    /// `n` oscillators (ω_i = 1 + i) coupled through a rank-one term that moves with time:
+    /// K(t) = diag(ω²) + 50 s(t) s(t)ᵀ, C = 0.01 K(0) + diag(0.1), s_i(t) = sin((i + 1)(1 + t)).
+    struct Moving(usize);
+
+    impl Moving {
+        fn shape(&self, t: f64) -> Vec<f64> {
+            (0..self.0)
+                .map(|i| ((i + 1) as f64 * (1.0 + t)).sin())
+                .collect()
+        }
+    }
+
+    impl DenseSecondOrder for Moving {
+        fn dim(&self) -> usize {
+            self.0
+        }
+        fn assemble(
+            &self,
+            t: f64,
+            m: &mut DMatrix<f64>,
+            c: &mut DMatrix<f64>,
+            k: &mut DMatrix<f64>,
+            p: &mut DVector<f64>,
+        ) {
+            let s = self.shape(t);
+            for i in 0..self.0 {
+                let w2 = ((i + 1) as f64).powi(2);
+                m[(i, i)] = 1.0;
+                c[(i, i)] = 0.1 + 0.01 * w2;
+                for j in 0..self.0 {
+                    k[(i, j)] = 50.0 * s[i] * s[j];
+                }
+                k[(i, i)] += w2;
+                p[i] = s[i];
+            }
+        }
+    }
+
+    /// The same problem, factoring the effective matrix at every step.
+    struct Direct(Dense<Moving>);
+
+    impl SecondOrderProblem for Direct {
+        fn dim(&self) -> usize {
+            self.0.dim()
+        }
+        fn mass_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
+            self.0.mass_mul(t, x, out)
+        }
+        fn damping_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
+            self.0.damping_mul(t, x, out)
+        }
+        fn stiffness_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
+            self.0.stiffness_mul(t, x, out)
+        }
+        fn load(&self, t: f64, out: &mut [f64]) {
+            self.0.load(t, out)
+        }
+        fn solve_combination(
+            &mut self,
+            t: f64,
+            a: f64,
+            b: f64,
+            c: f64,
+            rhs: &[f64],
+            x: &mut [f64],
+        ) -> Result<()> {
+            self.0.ensure(t);
+            let g = self.0.m.borrow();
+            let eff = &g.0 * a + &g.1 * b + &g.2 * c;
+            let sol = eff.lu().solve(&DVector::from_column_slice(rhs)).unwrap();
+            x.copy_from_slice(sol.as_slice());
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn frozen_factorization_and_gmres_give_the_direct_solution() {
+        let n = DIRECT_MAX_DIM + 12;
+        let grid = Grid::new(0.0, 2.0, 0.01).unwrap();
+        let run = |p: &mut dyn SecondOrderProblem| {
+            let mut out = Vec::new();
+            integrate(
+                p,
+                Params::default(),
+                &vec![0.0; n],
+                &vec![0.0; n],
+                &grid,
+                1,
+                |_, u, _, _| out.extend_from_slice(u),
+            )
+            .unwrap();
+            out
+        };
+        let mut dense = Dense::new(Moving(n));
+        let fast = run(&mut dense);
+        let slow = run(&mut Direct(Dense::new(Moving(n))));
+        let scale = slow.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        let err = fast
+            .iter()
+            .zip(&slow)
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        // Measured: 4e-17 of a 4.4e-2 response, with 2 factorizations in 200 steps (M for the
+        // start, M + γh C + βh² K once; GMRES in 2–3 iterations for every other step).
+        assert!(
+            scale > 1e-3 && err < 1e-12 * scale,
+            "error {err:e} of {scale:e}"
+        );
+        assert!(
+            dense.factorizations() <= 3,
+            "{} factorizations",
+            dense.factorizations()
+        );
     }
 
     #[test]

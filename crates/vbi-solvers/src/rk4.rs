@@ -52,8 +52,50 @@ impl Rk4 {
     }
 }
 
+/// RK4's stability interval: |hλ| ≤ 2.785 on the negative real axis, 2√2 on the imaginary axis.
+pub const STABILITY_BOUND: f64 = 2.7;
+
+/// Margin on the estimated spectral radius (power iteration approaches it from below).
+const RADIUS_MARGIN: f64 = 1.1;
+
+/// The largest stable RK4 step for the spectral radius `rho` of the Jacobian:
+/// [`STABILITY_BOUND`] / (1.1 ρ), ∞ for ρ = 0.
+pub fn stable_step(rho: f64) -> f64 {
+    if rho > 0.0 {
+        STABILITY_BOUND / (RADIUS_MARGIN * rho)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Refuses a step `grid.dt / substeps` above [`stable_step`] of `p` over the grid (spectral
+/// radius estimated from `y0`); the error says how many substeps the grid needs.
+pub fn check_stable<P: OdeProblem + ?Sized>(
+    p: &P,
+    grid: &Grid,
+    substeps: usize,
+    y0: &[f64],
+) -> Result<()> {
+    let h = grid.dt / substeps.max(1) as f64;
+    let rho = crate::spectral_radius_over(p, grid, y0);
+    let h_max = stable_step(rho);
+    if h > h_max {
+        let need = (grid.dt / h_max).ceil();
+        return Err(Error::param(
+            "dt",
+            format!(
+                "RK4 is unstable with step dt/substeps = {h:.3e} s: the fastest mode of the \
+                 problem (|λ| ≈ {rho:.3e} 1/s) needs steps <= {h_max:.3e} s; use substeps >= \
+                 {need} or an implicit method (newmark)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Integrates from `y0` at `grid.t0` with `substeps` RK4 steps per output interval, calling
 /// `observe(t, y)` at every grid point (including t0). Breakpoints inside an interval split it.
+/// A step above the stability limit ([`check_stable`]) is refused before the first step.
 pub fn integrate<P: OdeProblem + ?Sized>(
     p: &P,
     y0: &[f64],
@@ -69,6 +111,7 @@ pub fn integrate<P: OdeProblem + ?Sized>(
         )));
     }
     let substeps = substeps.max(1);
+    check_stable(p, grid, substeps, y0)?;
     let breaks = p.breakpoints();
     let mut rk = Rk4::new(p.dim());
     let mut y = y0.to_vec();
@@ -92,4 +135,62 @@ pub fn integrate<P: OdeProblem + ?Sized>(
         observe(tb, &y);
     }
     Ok(y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ÿ + 2ζω ẏ + ω² y = 0 as a first-order system.
+    struct Oscillator {
+        omega: f64,
+        zeta: f64,
+    }
+
+    impl OdeProblem for Oscillator {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = y[1];
+            dy[1] = -self.omega * self.omega * y[0] - 2.0 * self.zeta * self.omega * y[1];
+        }
+    }
+
+    #[test]
+    fn a_step_above_the_stability_limit_is_refused_before_stepping() {
+        // ω = 100 rad/s: RK4 is stable for h ω <= 2√2 (imaginary axis); the check allows
+        // h <= 2.7 / (1.1 ω) = 24.5 ms. At h = 50 ms the amplification per step is |R(5i)| = 6.5:
+        // before the check that was 1e16 after 20 steps, with Ok.
+        let p = Oscillator {
+            omega: 100.0,
+            zeta: 0.0,
+        };
+        let grid = Grid::new(0.0, 1.0, 0.05).unwrap();
+        let mut calls = 0;
+        let e = integrate(&p, &[1.0, 0.0], &grid, 1, |_, _| calls += 1).unwrap_err();
+        assert_eq!(calls, 0, "refused before the first step");
+        let msg = e.to_string();
+        assert!(msg.contains("substeps >= 3"), "{msg}");
+        let y = integrate(&p, &[1.0, 0.0], &grid, 3, |_, _| ()).unwrap();
+        assert!(y.iter().all(|v| v.abs() <= 1.0 + 1e-9), "{y:?}");
+    }
+
+    #[test]
+    fn the_stable_step_follows_the_fastest_eigenvalue() {
+        for (omega, zeta) in [(1.0, 0.0), (26.0, 0.02), (3e4, 0.3), (5.0, 2.0)] {
+            let p = Oscillator { omega, zeta };
+            // |λ| = ω for ζ <= 1; the larger root ω (ζ + √(ζ² − 1)) when overdamped.
+            let lam = if zeta <= 1.0 {
+                omega
+            } else {
+                omega * (zeta + (zeta * zeta - 1.0).sqrt())
+            };
+            let rho = crate::spectral_radius(&p, 0.0, &[0.0, 0.0]);
+            assert!(
+                (rho / lam - 1.0).abs() < 0.05,
+                "ω {omega}, ζ {zeta}: {rho} vs {lam}"
+            );
+        }
+    }
 }
