@@ -9,7 +9,7 @@ use crate::master::system::SystemSpec;
 use crate::master::MasterOptions;
 use crate::physics::Outputs;
 use crate::scenario::Scenario;
-use crate::simulate::{simulate, BridgeKind, Method, SimOptions, TimeSeries, VehicleKind};
+use crate::simulate::{BridgeKind, Method, SimOptions, TimeSeries, VehicleKind};
 use crate::solvers::Grid;
 
 /// Columns of `vbi simulate`'s CSV that a co-simulation writes too.
@@ -63,12 +63,13 @@ impl CosimResult {
     }
 
     /// Writes `t,w_mid,u,F,w_contact,x,a_mid` (as `vbi simulate`), then any further recorded
-    /// columns. A standard column that was not recorded is written as `missing` (0 for the moving
-    /// force's `u`, NaN otherwise).
-    pub fn write_csv(&self, path: &Path, missing_u: f64) -> Result<()> {
+    /// columns, every `stride`-th grid point and the last one. A standard column that was not
+    /// recorded is written as `missing_u` (0 for the moving force's `u`) or NaN. Numbers are in
+    /// their shortest form that reads back to the same f64.
+    pub fn write_csv(&self, path: &Path, missing_u: f64, stride: usize) -> Result<usize> {
         let f = std::fs::File::create(path)
             .map_err(|e| Error::io(format!("cannot create {}", path.display()), e))?;
-        let mut w = std::io::BufWriter::new(f);
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
         let io = |e| Error::io(format!("writing {}", path.display()), e);
         let std_cols: Vec<Option<usize>> = CSV_COLUMNS[1..]
             .iter()
@@ -77,28 +78,41 @@ impl CosimResult {
         let extra: Vec<usize> = (0..self.columns.len())
             .filter(|k| !CSV_COLUMNS.contains(&self.columns[*k].as_str()))
             .collect();
-        write!(w, "{}", CSV_COLUMNS.join(",")).map_err(io)?;
+        let mut line = CSV_COLUMNS.join(",");
         for &k in &extra {
-            write!(w, ",{}", self.columns[k]).map_err(io)?;
+            line.push(',');
+            line.push_str(&self.columns[k]);
         }
-        writeln!(w).map_err(io)?;
+        writeln!(w, "{line}").map_err(io)?;
         let n = self.columns.len().max(1);
+        let last = self.rows.len() / n;
+        let mut buf = ryu::Buffer::new();
+        let mut written = 0;
         for (i, r) in self.rows.chunks(n).enumerate() {
-            write!(w, "{:.9}", self.grid.t(i)).map_err(io)?;
+            if i % stride.max(1) != 0 && i + 1 != last {
+                continue;
+            }
+            line.clear();
+            line.push_str(buf.format(self.grid.t(i)));
             for (j, c) in std_cols.iter().enumerate() {
                 let v = match c {
                     Some(k) => r[*k],
                     None if CSV_COLUMNS[j + 1] == "u" => missing_u,
                     None => f64::NAN,
                 };
-                write!(w, ",{v:.17e}").map_err(io)?;
+                line.push(',');
+                line.push_str(buf.format(v));
             }
             for &k in &extra {
-                write!(w, ",{:.17e}", r[k]).map_err(io)?;
+                line.push(',');
+                line.push_str(buf.format(r[k]));
             }
-            writeln!(w).map_err(io)?;
+            line.push('\n');
+            w.write_all(line.as_bytes()).map_err(io)?;
+            written += 1;
         }
-        w.flush().map_err(io)
+        w.flush().map_err(io)?;
+        Ok(written)
     }
 }
 
@@ -123,7 +137,9 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
     })
 }
 
-/// The macro-step grid of a scenario: 0 … t_end (default: exit time + 2 s) with step ≈ `h`.
+/// The macro-step grid of a scenario: 0 … t_end (default: exit time + 2 s) in n equal steps of
+/// about `h` (n = ⌈t_end / h⌉). A step longer than the run, or one that gives more than
+/// [`crate::simulate::MAX_GRID_POINTS`], is refused naming `--macro-step` or `--t-end`.
 pub fn macro_grid(sc: &Scenario, h: f64, t_end: Option<f64>) -> Result<Grid> {
     if !(h.is_finite() && h > 0.0) {
         return Err(Error::param(
@@ -131,12 +147,80 @@ pub fn macro_grid(sc: &Scenario, h: f64, t_end: Option<f64>) -> Result<Grid> {
             format!("must be a finite step > 0, got {h}"),
         ));
     }
-    let t_end = t_end.unwrap_or_else(|| sc.default_t_end());
-    Grid::new(0.0, t_end, h).map_err(|e| match e {
+    let default_end = sc.default_t_end();
+    let end = t_end.unwrap_or(default_end);
+    if !(end.is_finite() && end > 0.0) {
+        return Err(Error::param(
+            "--t-end",
+            format!("must be a finite time > 0, got {end}"),
+        ));
+    }
+    if h > end * (1.0 + 1e-9) {
+        return Err(Error::param(
+            "--macro-step",
+            format!("{h} s is longer than the run 0..{end} s"),
+        ));
+    }
+    let n = (end / h - 1e-9).ceil().max(1.0);
+    let max = crate::simulate::MAX_GRID_POINTS as f64;
+    if n + 1.0 > max {
+        let field = if end / default_end > 1e-3 / h {
+            "--t-end"
+        } else {
+            "--macro-step"
+        };
+        return Err(Error::param(
+            field,
+            format!("t-end {end} s with macro step {h} s gives {n:.3e} steps, at most {max:.0e}"),
+        ));
+    }
+    Grid::new(0.0, end, h).map_err(|e| match e {
         Error::InvalidParameter { field, reason } if field == "dt" => {
             Error::param("--macro-step", reason)
         }
         other => other,
+    })
+}
+
+/// A warning when the macro steps of `grid` resolve the crossing of `sc` poorly (fewer than
+/// [`crate::simulate::MIN_STEPS_PER_CROSSING`]).
+pub fn crossing_warning(sc: &Scenario, grid: &Grid) -> Option<String> {
+    sc.exit_time()?;
+    let tc = sc.bridge.length / sc.speed();
+    let k = tc / grid.dt;
+    (k < crate::simulate::MIN_STEPS_PER_CROSSING).then(|| {
+        format!(
+            "the crossing ({tc:.3} s on the span) gets only {k:.1} macro steps of {:.4} s: the coupling error is of the order of the response; use --macro-step <= {:.3e} s",
+            grid.dt,
+            tc / 50.0
+        )
+    })
+}
+
+/// A number for a message: at most 9 significant digits, no trailing zeros (60.012, 0.000999905).
+pub fn short(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return x.to_string();
+    }
+    let digits = (8 - x.abs().log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// A note when the grid's step differs from the requested `h` by more than 0.1 % (the run is
+/// divided into equal steps).
+pub fn grid_note(h: f64, grid: &Grid) -> Option<String> {
+    ((grid.dt / h - 1.0).abs() > 1e-3).then(|| {
+        format!(
+            "H = {:.6} s: the run 0..{} s in {} equal steps ({h} s does not divide it)",
+            grid.dt,
+            grid.t_end(),
+            grid.n
+        )
     })
 }
 
@@ -176,7 +260,16 @@ pub fn reference_for(
             ..Default::default()
         },
     };
-    let (ts, _) = simulate(sc, kind, &opts)?;
+    // Quiet: a coarse grid is the co-simulation's to warn about ([`crossing_warning`]).
+    let (ts, _) = crate::simulate::simulate_with(
+        sc,
+        kind,
+        &opts,
+        &mut crate::simulate::Hooks {
+            warn: &mut |_| (),
+            progress: &mut |_| (),
+        },
+    )?;
     if ts.rows.len() != grid.n + 1 {
         return Err(Error::Msg(format!(
             "reference has {} rows, grid {}",
@@ -199,17 +292,32 @@ pub struct Comparison {
 }
 
 impl Comparison {
-    /// Compares over the grid points with t in `window` (all when None).
+    /// Compares the columns `w_mid` and `u` over the grid points with t in `window` (all when
+    /// None).
     pub fn of(res: &CosimResult, reference: &TimeSeries, window: Option<(f64, f64)>) -> Self {
+        Self::of_columns(res, reference, window, "w_mid", Some("u"), 1)
+    }
+
+    /// Compares the column `w_col` with the reference's w_mid and `u_col` (when recorded) with its
+    /// u, over every `stride`-th grid point (and the last) with t in `window` (all when None).
+    pub fn of_columns(
+        res: &CosimResult,
+        reference: &TimeSeries,
+        window: Option<(f64, f64)>,
+        w_col: &str,
+        u_col: Option<&str>,
+        stride: usize,
+    ) -> Self {
         let inside = |t: f64| match window {
             None => true,
             Some((a, b)) => t >= a - 1e-12 && t <= b + 1e-12,
         };
         let mut c = Comparison::default();
-        let w = res.column("w_mid").unwrap_or_default();
-        let u = res.column("u");
+        let w = res.column(w_col).unwrap_or_default();
+        let u = u_col.and_then(|k| res.column(k));
+        let last = reference.rows.len().saturating_sub(1);
         for (i, r) in reference.rows.iter().enumerate() {
-            if !inside(r.t) {
+            if !inside(r.t) || (i % stride.max(1) != 0 && i != last) {
                 continue;
             }
             if let Some(x) = w.get(i) {
@@ -236,6 +344,242 @@ impl Comparison {
             rw
         }
     }
+}
+
+/// The built-in Bridge–Vehicle (or Bridge–MovingForce) system of `sc` on the FMUs of `fmu_dir`
+/// (default: the cache of [`fmu_dir`]), with `vehicle_fmu` in place of Vehicle.fmu and the Bridge
+/// FMU's FE beam for [`BridgeKind::Fe`]; restart times only inside the run (0, `t_end`). The notes
+/// say what was adapted for a third-party vehicle FMU.
+pub fn builtin_system(
+    sc: &Scenario,
+    kind: VehicleKind,
+    bridge: BridgeKind,
+    fmu_dir_arg: Option<&Path>,
+    vehicle_fmu: Option<&Path>,
+    t_end: f64,
+) -> Result<(SystemSpec, Vec<String>)> {
+    if vehicle_fmu.is_some() && kind == VehicleKind::Force {
+        return Err(Error::param(
+            "--vehicle-fmu",
+            "needs --vehicle oscillator (it replaces Vehicle.fmu)",
+        ));
+    }
+    let dir = fmu_dir(fmu_dir_arg)?;
+    let mut spec = crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu);
+    spec.restart_times.retain(|&t| t > 0.0 && t < t_end);
+    let mut notes = Vec::new();
+    if let Some(p) = vehicle_fmu {
+        let fmu = crate::importer::Fmu::open(p).map_err(|e| match e {
+            Error::Fmi(m) => Error::Fmi(format!("--vehicle-fmu: {m}")),
+            other => Error::Fmi(format!("--vehicle-fmu: {other}")),
+        })?;
+        let md = fmu.description();
+        if md.variable("u").is_none() {
+            spec.record.retain(|r| r.variable != "vehicle.u");
+            notes.push(format!(
+                "{} has no output `u`: the u column is NaN",
+                p.display()
+            ));
+        }
+        let missing: Vec<&str> = spec.components[1]
+            .optional_parameters
+            .keys()
+            .filter(|k| md.variable(k).is_none())
+            .map(String::as_str)
+            .collect();
+        if !missing.is_empty() {
+            notes.push(format!(
+                "{} has no parameter(s) {}: left at the FMU's own values",
+                p.display(),
+                missing.join(", ")
+            ));
+        }
+    }
+    if let BridgeKind::Fe(fe) = &bridge {
+        use_fe_bridge(&mut spec, fe)?;
+    }
+    Ok((spec, notes))
+}
+
+/// Makes the `bridge` component the Bridge FMU's FE beam of `fe.elements` elements (parameter
+/// `n_elements`), refusing what that FMU cannot do: Rayleigh damping, too many elements.
+pub fn use_fe_bridge(spec: &mut SystemSpec, fe: &crate::physics::FeOptions) -> Result<()> {
+    if fe.damping != crate::physics::fe_beam::FeDamping::MassProportional {
+        return Err(Error::param(
+            "--rayleigh",
+            "the Bridge FMU damps its FE beam with c/m (parameter c) only",
+        ));
+    }
+    let max = crate::physics::fe_modal::MAX_MODAL_ELEMENTS;
+    if fe.elements > max {
+        return Err(Error::param(
+            "--elements",
+            format!(
+                "the Bridge FMU takes at most {max} elements, got {}",
+                fe.elements
+            ),
+        ));
+    }
+    let c = spec
+        .components
+        .iter_mut()
+        .find(|c| c.name == "bridge")
+        .ok_or_else(|| Error::Msg("the system has no `bridge` component".into()))?;
+    c.parameters.remove("n_modes");
+    c.parameters.insert("n_elements".into(), fe.elements as f64);
+    Ok(())
+}
+
+/// The monolithic counterpart of a system: its scenario, vehicle and bridge model, and the
+/// recorded columns that hold w_mid and u.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceCase {
+    pub scenario: Scenario,
+    pub kind: VehicleKind,
+    pub bridge: BridgeKind,
+    pub w_column: String,
+    pub u_column: Option<String>,
+}
+
+impl ReferenceCase {
+    /// The built-in coupling's counterpart: scenario `sc` on `bridge`, columns `w_mid` and `u`.
+    pub fn of_scenario(sc: &Scenario, kind: VehicleKind, bridge: BridgeKind) -> Self {
+        ReferenceCase {
+            scenario: sc.clone(),
+            kind,
+            bridge,
+            w_column: "w_mid".into(),
+            u_column: (kind == VehicleKind::Oscillator).then(|| "u".into()),
+        }
+    }
+}
+
+/// The monolithic case a system describes, when it is vbi-cosim's own Bridge with its own Vehicle
+/// or MovingForce, coupled as in the contract, with parameters the scenario has; otherwise why
+/// there is none. Parameters not given are the FMUs' defaults, the seed's case.
+pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, String> {
+    use crate::fmi2::{BRIDGE_GUID, MOVING_FORCE_GUID, VEHICLE_GUID};
+    if spec.components.len() != 2 {
+        return Err(format!(
+            "it has {} components, not a Bridge and a vehicle",
+            spec.components.len()
+        ));
+    }
+    let mut guids = Vec::new();
+    for c in &spec.components {
+        let fmu = crate::importer::Fmu::open(&c.fmu).map_err(|e| e.to_string())?;
+        guids.push(fmu.description().guid.clone());
+    }
+    let b = guids
+        .iter()
+        .position(|g| g == BRIDGE_GUID)
+        .ok_or("it has no vbi-cosim Bridge FMU")?;
+    let v = 1 - b;
+    let kind = match guids[v].as_str() {
+        g if g == VEHICLE_GUID => VehicleKind::Oscillator,
+        g if g == MOVING_FORCE_GUID => VehicleKind::Force,
+        _ => {
+            return Err(format!(
+                "`{}` is not vbi-cosim's Vehicle or MovingForce",
+                spec.components[v].name
+            ))
+        }
+    };
+    let (bn, vn) = (&spec.components[b].name, &spec.components[v].name);
+    let mut expected: Vec<(String, String)> = ["F", "x", "vx"]
+        .iter()
+        .map(|p| (format!("{vn}.contact.{p}"), format!("{bn}.contact.{p}")))
+        .collect();
+    if kind == VehicleKind::Oscillator {
+        expected.extend(
+            ["w", "v"]
+                .iter()
+                .map(|p| (format!("{bn}.contact.{p}"), format!("{vn}.contact.{p}"))),
+        );
+    }
+    let mut given: Vec<(String, String)> = spec
+        .connections
+        .iter()
+        .map(|c| (c.from.clone(), c.to.clone()))
+        .collect();
+    given.sort();
+    expected.sort();
+    if given != expected {
+        return Err("its connections are not the Bridge-vehicle coupling of the contract".into());
+    }
+    let mut sc = Scenario::default();
+    let mut bridge = BridgeKind::Modal;
+    for (k, &x) in spec.components[b]
+        .parameters
+        .iter()
+        .chain(&spec.components[b].optional_parameters)
+    {
+        let p = &mut sc.bridge;
+        match k.as_str() {
+            "L" => p.length = x,
+            "E" => p.youngs_modulus = x,
+            "I" => p.second_moment = x,
+            "m" => p.mass_per_length = x,
+            "c" => p.damping = x,
+            "zeta" if x > 0.0 => p.zeta = Some(x),
+            "f1" if x > 0.0 => p.f1 = Some(x),
+            "zeta" | "f1" => {}
+            "n_modes" => p.n_modes = x as usize,
+            "n_elements" if x >= 2.0 => {
+                bridge = BridgeKind::Fe(crate::physics::FeOptions {
+                    elements: x as usize,
+                    ..Default::default()
+                })
+            }
+            "n_elements" => {}
+            other => {
+                return Err(format!(
+                    "the Bridge parameter `{other}` has no monolithic counterpart"
+                ))
+            }
+        }
+    }
+    for (k, &x) in spec.components[v]
+        .parameters
+        .iter()
+        .chain(&spec.components[v].optional_parameters)
+    {
+        match (kind, k.as_str()) {
+            (_, "v") => sc.speed_kmh = 3.6 * x,
+            (_, "x0") => sc.x0 = x,
+            (VehicleKind::Oscillator, "M") => sc.vehicle.mass = x,
+            (VehicleKind::Oscillator, "k") => sc.vehicle.stiffness = x,
+            (VehicleKind::Oscillator, "c") => sc.vehicle.damping = x,
+            (VehicleKind::Oscillator, "g") => sc.g = x,
+            (VehicleKind::Force, "P") => sc.force = Some(x),
+            (_, other) => {
+                return Err(format!(
+                    "the vehicle parameter `{other}` has no monolithic counterpart"
+                ))
+            }
+        }
+    }
+    sc.name = Some("the system's own parameters".into());
+    sc.validate()
+        .map_err(|e| format!("its parameters are not a valid case ({e})"))?;
+    let col = |var: String| {
+        spec.record
+            .iter()
+            .find(|r| r.variable == var)
+            .map(|r| r.column.clone())
+    };
+    let w_column = col(format!("{bn}.midspan.w")).ok_or("it records no midspan.w of the Bridge")?;
+    let u_column = match kind {
+        VehicleKind::Oscillator => col(format!("{vn}.u")),
+        VehicleKind::Force => None,
+    };
+    Ok(ReferenceCase {
+        scenario: sc,
+        kind,
+        bridge,
+        w_column,
+        u_column,
+    })
 }
 
 /// The FMU folder: `dir` if given (must hold the three FMUs), else a cache next to the cdylib,

@@ -88,13 +88,35 @@ impl Scenario {
         })
     }
 
-    /// Parses and validates a scenario from JSON text.
+    /// Parses and validates a scenario from JSON text. A field of the wrong type is named by its
+    /// path (`bridge.E: invalid type: string "x", expected f64 at line 1 column 20`).
     pub fn from_json(text: &str) -> Result<Self> {
-        let sc: Scenario = serde_json::from_str(text)
-            .map_err(|e| Error::Msg(format!("malformed scenario: {e}")))?;
-        if let Ok(v) = serde_json::from_str::<serde_json::Value>(text) {
-            check_exclusive_bridge_fields(&v["bridge"])?;
+        let malformed = |e: String| Error::Msg(format!("malformed scenario: {e}"));
+        let v: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| malformed(e.to_string()))?;
+        if !v.is_object() {
+            let kind = match v {
+                serde_json::Value::Array(_) => "an array",
+                serde_json::Value::String(_) => "a string",
+                serde_json::Value::Number(_) => "a number",
+                serde_json::Value::Bool(_) => "a boolean",
+                _ => "null",
+            };
+            return Err(malformed(format!(
+                "a scenario is a JSON object such as {{\"bridge\": {{\"L\": 30}}, \"speed_kmh\": 60}}, got {kind}"
+            )));
         }
+        let mut de = serde_json::Deserializer::from_str(text);
+        let sc: Scenario = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner().to_string();
+            malformed(if path == "." || path.is_empty() {
+                inner
+            } else {
+                format!("{path}: {inner}")
+            })
+        })?;
+        check_exclusive_bridge_fields(&v["bridge"])?;
         sc.validate()?;
         Ok(sc)
     }
@@ -113,7 +135,32 @@ impl Scenario {
         }
         check_finite("x0", self.x0)?;
         if let Some(p) = self.force {
-            check_finite("P", p)?;
+            check_positive("P", p)?;
+        }
+        self.check_crossing()
+    }
+
+    /// The vehicle must load the span at some time: a moving one must not start at or beyond its
+    /// end, a standing one must stand inside it (on a support it loads nothing).
+    fn check_crossing(&self) -> Result<()> {
+        let l = self.bridge.length;
+        if self.speed_kmh > 0.0 && self.x0 >= l {
+            return Err(Error::param(
+                "x0",
+                format!(
+                    "{} m is at or beyond the end of the span (L = {l} m): the vehicle never crosses the bridge; x0 <= 0 starts it before the span",
+                    self.x0
+                ),
+            ));
+        }
+        if self.speed_kmh == 0.0 && !(self.x0 > 0.0 && self.x0 < l) {
+            return Err(Error::param(
+                "speed_kmh",
+                format!(
+                    "0 with x0 = {} m: a vehicle standing off the span or on a support loads nothing; give a speed > 0, or x0 inside the span (0 < x0 < {l} m) for a standing load",
+                    self.x0
+                ),
+            ));
         }
         Ok(())
     }
@@ -207,6 +254,34 @@ mod tests {
             let e = Scenario::from_json(json).unwrap_err().to_string();
             assert!(e.contains(field), "{json}: {e}");
         }
+    }
+
+    #[test]
+    fn a_field_of_the_wrong_type_is_named_by_its_path() {
+        let e = Scenario::from_json(r#"{"bridge": {"E": "steel"}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bridge.E:") && e.contains("line 1"), "{e}");
+        let e = Scenario::from_json("[1, 2, 3]").unwrap_err().to_string();
+        assert!(e.contains("JSON object") && e.contains("array"), "{e}");
+    }
+
+    #[test]
+    fn a_vehicle_that_never_loads_the_span_is_refused() {
+        for (json, field) in [
+            (r#"{"x0": 50}"#, "x0"),
+            (r#"{"x0": 30}"#, "x0"),
+            (r#"{"speed_kmh": 0}"#, "speed_kmh"),
+            (r#"{"speed_kmh": 0, "x0": -5}"#, "speed_kmh"),
+            (r#"{"P": -1}"#, "P"),
+            (r#"{"P": 0}"#, "P"),
+        ] {
+            let e = Scenario::from_json(json).unwrap_err().to_string();
+            assert!(e.contains(&format!("`{field}`")), "{json}: {e}");
+        }
+        // Standing inside the span, and starting before it, are fine.
+        Scenario::from_json(r#"{"speed_kmh": 0, "x0": 15}"#).unwrap();
+        Scenario::from_json(r#"{"x0": -20}"#).unwrap();
     }
 
     #[test]

@@ -1,5 +1,11 @@
 //! Monolithic reference runs: the coupled system solved by RK45, RK4 or Newmark-β, sampled on a
 //! uniform grid, with the seed's summary figures (peaks, free-vibration amplitude, amplification).
+//!
+//! [`simulate`] checks a run before it starts: the options ([`SimOptions::check`]), the number of
+//! grid points, recorded rows and internal steps against fixed bounds (an error names the value
+//! that made it too large), the stability of the explicit steppers, and it warns up front where the
+//! step resolves the crossing or the highest mode poorly or where RK45 is held back by stiff modes.
+//! Memory grows with the recorded rows only (`output_interval`), never with the internal steps.
 
 use std::io::Write;
 use std::path::Path;
@@ -8,7 +14,21 @@ use crate::error::{Error, Result};
 use crate::physics::fe_beam::FeOptions;
 use crate::physics::{CoupledSystem, FeCoupledSystem, Outputs};
 use crate::scenario::Scenario;
-use crate::solvers::{dopri5, newmark, rk4, Grid};
+use crate::solvers::{dopri5, newmark, rk4, Grid, OdeProblem};
+
+/// Most grid points (output interval `dt`) of one run.
+pub const MAX_GRID_POINTS: usize = 50_000_000;
+/// Most internal steps of a fixed-step run (RK4, Newmark): about a minute for one mode.
+pub const MAX_STEPS: f64 = 2e8;
+/// Most bytes of recorded rows kept in memory.
+pub const MAX_RECORD_BYTES: f64 = 2e9;
+/// Steps per period of the highest mode below which a fixed-step run warns (Newmark's period
+/// error (ωh)²/12 is 3 % at 10 steps).
+pub const MIN_STEPS_PER_PERIOD: f64 = 10.0;
+/// Steps over the crossing below which a run warns.
+pub const MIN_STEPS_PER_CROSSING: f64 = 20.0;
+/// RK45 steps (stability-limited lower bound) above which a run warns up front.
+pub const WARN_RK45_STEPS: f64 = 1e6;
 
 /// Monolithic integration method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -74,15 +94,18 @@ pub struct SimOptions {
     pub method: Method,
     /// Bridge model (modal by default).
     pub bridge: BridgeKind,
-    /// Output interval (and step of RK4/Newmark), s.
+    /// Grid interval (and step of RK4/Newmark), s; the summary is taken on this grid.
     pub dt: f64,
     /// End time; default: exit time + 2 s.
     pub t_end: Option<f64>,
-    /// Internal steps per output interval for RK4/Newmark.
+    /// Internal steps per grid interval for RK4/Newmark.
     pub substeps: usize,
     pub rtol: f64,
     pub atol: f64,
     pub newmark: newmark::Params,
+    /// Record a row every this many seconds (a multiple of `dt`; fmpy's `output_interval`);
+    /// None: every grid point.
+    pub output_interval: Option<f64>,
 }
 
 impl Default for SimOptions {
@@ -96,7 +119,66 @@ impl Default for SimOptions {
             rtol: 1e-8,
             atol: 1e-12,
             newmark: newmark::Params::default(),
+            output_interval: None,
         }
+    }
+}
+
+impl SimOptions {
+    /// Refuses options that give no meaningful result, naming the field.
+    pub fn check(&self) -> Result<()> {
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(Error::param(
+                "dt",
+                format!("must be a finite step > 0, got {}", self.dt),
+            ));
+        }
+        if let Some(t) = self.t_end {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(Error::param(
+                    "t-end",
+                    format!("must be a finite time > 0, got {t}"),
+                ));
+            }
+        }
+        if self.substeps == 0 {
+            return Err(Error::param("substeps", "must be at least 1, got 0"));
+        }
+        // Above 1e-2 the error control no longer follows the vibration (rtol 10 gave a 300 mm
+        // peak for 6.6 mm); below 1e-13 round-off defeats it.
+        if !(self.rtol.is_finite() && (1e-13..=1e-2).contains(&self.rtol)) {
+            return Err(Error::param(
+                "rtol",
+                format!("must be in [1e-13, 1e-2], got {}", self.rtol),
+            ));
+        }
+        // Displacements here are millimetres: an absolute tolerance above 1e-6 m accepts noise.
+        if !(self.atol.is_finite() && self.atol > 0.0 && self.atol <= 1e-6) {
+            return Err(Error::param(
+                "atol",
+                format!("must be in (0, 1e-6] (m, m/s), got {}", self.atol),
+            ));
+        }
+        let nm = self.newmark;
+        nm.validate()?;
+        if nm.gamma < 0.5 {
+            return Err(Error::param(
+                "gamma",
+                format!(
+                    "must be in [0.5, 1] (below 1/2 Newmark-β amplifies every mode), got {}",
+                    nm.gamma
+                ),
+            ));
+        }
+        if let Some(o) = self.output_interval {
+            if !(o.is_finite() && o > 0.0) {
+                return Err(Error::param(
+                    "output-interval",
+                    format!("must be a finite interval > 0, got {o}"),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -104,34 +186,48 @@ impl Default for SimOptions {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TimeSeries {
     pub rows: Vec<Outputs>,
-    /// Modal coordinates q_1..q_N per row (empty for the FE bridge).
-    pub modal: Vec<Vec<f64>>,
+    /// Modal coordinates q_1..q_N of every row, row after row (empty for the FE bridge).
+    pub modal: Vec<f64>,
 }
 
 impl TimeSeries {
-    /// Writes `t,w_mid,u,F,w_contact,x,a_mid,q1..qN` (no q columns for the FE bridge).
+    /// Number of modal coordinates per row.
+    pub fn n_modal(&self) -> usize {
+        self.modal.len() / self.rows.len().max(1)
+    }
+
+    /// The modal coordinates of row `i` (empty for the FE bridge).
+    pub fn modal_row(&self, i: usize) -> &[f64] {
+        let n = self.n_modal();
+        self.modal.get(i * n..(i + 1) * n).unwrap_or(&[])
+    }
+
+    /// Writes `t,w_mid,u,F,w_contact,x,a_mid,q1..qN` (no q columns for the FE bridge), every
+    /// number in its shortest form that reads back to the same f64.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let f = std::fs::File::create(path)
             .map_err(|e| Error::io(format!("cannot create {}", path.display()), e))?;
-        let mut w = std::io::BufWriter::new(f);
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
         let io = |e| Error::io(format!("writing {}", path.display()), e);
-        let nq = self.modal.first().map_or(0, |q| q.len());
-        write!(w, "t,w_mid,u,F,w_contact,x,a_mid").map_err(io)?;
-        for i in 1..=nq {
-            write!(w, ",q{i}").map_err(io)?;
+        let mut line = String::from("t,w_mid,u,F,w_contact,x,a_mid");
+        for i in 1..=self.n_modal() {
+            line.push_str(&format!(",q{i}"));
         }
-        writeln!(w).map_err(io)?;
+        writeln!(w, "{line}").map_err(io)?;
+        let mut buf = ryu::Buffer::new();
         for (i, r) in self.rows.iter().enumerate() {
-            write!(
-                w,
-                "{:.9},{:.9e},{:.9e},{:.9e},{:.9e},{:.6},{:.9e}",
-                r.t, r.w_mid, r.u, r.force, r.w_contact, r.x, r.a_mid
-            )
-            .map_err(io)?;
-            for v in self.modal.get(i).into_iter().flatten() {
-                write!(w, ",{v:.9e}").map_err(io)?;
+            line.clear();
+            line.push_str(buf.format(r.t));
+            for v in [r.w_mid, r.u, r.force, r.w_contact, r.x, r.a_mid] {
+                line.push(',');
+                line.push_str(buf.format(v));
             }
-            writeln!(w).map_err(io)?;
+            for v in self.modal_row(i) {
+                line.push(',');
+                line.push_str(buf.format(*v));
+            }
+            line.push('\n');
+            w.write_all(line.as_bytes()).map_err(io)?;
         }
         w.flush().map_err(io)
     }
@@ -155,31 +251,50 @@ pub struct Summary {
     pub t_exit: Option<f64>,
 }
 
-impl Summary {
-    /// Computes the summary of `ts` for scenario `sc`.
-    pub fn of(ts: &TimeSeries, sc: &Scenario, kind: VehicleKind) -> Summary {
-        let t_exit = sc.exit_time();
+/// A [`Summary`] taken one output at a time (every grid point of a run, recorded or not).
+#[derive(Clone, Debug)]
+pub struct SummaryBuilder {
+    s: Summary,
+    length: f64,
+    exit: Option<f64>,
+    last_t: f64,
+}
+
+impl SummaryBuilder {
+    pub fn new(sc: &Scenario, kind: VehicleKind) -> Self {
         let static_force = match kind {
             VehicleKind::Oscillator => sc.vehicle.mass * sc.g,
             VehicleKind::Force => sc.force_amplitude(),
         };
-        let mut s = Summary {
-            static_deflection: sc.bridge.static_midspan(static_force),
-            t_exit: t_exit.filter(|t| ts.rows.last().is_some_and(|r| r.t >= *t)),
-            peak_w_mid: f64::NEG_INFINITY,
-            ..Default::default()
-        };
-        for r in &ts.rows {
-            let on = sc.bridge.length >= r.x && r.x >= 0.0;
-            if on && r.w_mid > s.peak_w_mid {
-                s.peak_w_mid = r.w_mid;
-                s.t_peak = r.t;
-            }
-            if t_exit.is_some_and(|te| r.t > te) {
-                s.free_amplitude = s.free_amplitude.max(r.w_mid.abs());
-            }
-            s.peak_u = s.peak_u.max(r.u.abs());
+        SummaryBuilder {
+            s: Summary {
+                static_deflection: sc.bridge.static_midspan(static_force),
+                peak_w_mid: f64::NEG_INFINITY,
+                ..Default::default()
+            },
+            length: sc.bridge.length,
+            exit: sc.exit_time(),
+            last_t: f64::NEG_INFINITY,
         }
+    }
+
+    pub fn push(&mut self, r: &Outputs) {
+        let s = &mut self.s;
+        let on = self.length >= r.x && r.x >= 0.0;
+        if on && r.w_mid > s.peak_w_mid {
+            s.peak_w_mid = r.w_mid;
+            s.t_peak = r.t;
+        }
+        if self.exit.is_some_and(|te| r.t > te) {
+            s.free_amplitude = s.free_amplitude.max(r.w_mid.abs());
+        }
+        s.peak_u = s.peak_u.max(r.u.abs());
+        self.last_t = r.t;
+    }
+
+    pub fn finish(self) -> Summary {
+        let mut s = self.s;
+        s.t_exit = self.exit.filter(|t| self.last_t >= *t);
         if !s.peak_w_mid.is_finite() {
             s.peak_w_mid = 0.0;
         }
@@ -188,48 +303,404 @@ impl Summary {
     }
 }
 
-/// Runs one monolithic simulation.
+impl Summary {
+    /// Computes the summary of `ts` for scenario `sc`.
+    pub fn of(ts: &TimeSeries, sc: &Scenario, kind: VehicleKind) -> Summary {
+        let mut b = SummaryBuilder::new(sc, kind);
+        ts.rows.iter().for_each(|r| b.push(r));
+        b.finish()
+    }
+}
+
+/// Where a run reports to: warnings (before the first step) and progress (fraction done).
+pub struct Hooks<'a> {
+    pub warn: &'a mut dyn FnMut(&str),
+    pub progress: &'a mut dyn FnMut(f64),
+}
+
+/// Runs one monolithic simulation; warnings go to stderr as `warning: …` lines.
 pub fn simulate(
     sc: &Scenario,
     kind: VehicleKind,
     opts: &SimOptions,
 ) -> Result<(TimeSeries, Summary)> {
-    let force = kind == VehicleKind::Force;
-    let t_end = opts.t_end.unwrap_or_else(|| sc.default_t_end());
-    let grid = Grid::new(0.0, t_end, opts.dt)?;
-    let ts = match &opts.bridge {
-        BridgeKind::Modal => run(sc.coupled_system(force)?, &grid, opts)?,
-        BridgeKind::Fe(fe) => run_fe(sc.fe_coupled_system(force, fe)?, &grid, opts)?,
-    };
-    let summary = Summary::of(&ts, sc, kind);
-    Ok((ts, summary))
+    simulate_with(
+        sc,
+        kind,
+        opts,
+        &mut Hooks {
+            warn: &mut |w| eprintln!("warning: {w}"),
+            progress: &mut |_| (),
+        },
+    )
 }
 
-/// Integrates an already-built system over `grid`.
-pub fn run(sys: CoupledSystem, grid: &Grid, opts: &SimOptions) -> Result<TimeSeries> {
+/// Runs one monolithic simulation, reporting through `hooks`.
+pub fn simulate_with(
+    sc: &Scenario,
+    kind: VehicleKind,
+    opts: &SimOptions,
+    hooks: &mut Hooks,
+) -> Result<(TimeSeries, Summary)> {
+    opts.check()?;
+    sc.validate()?;
+    let force = kind == VehicleKind::Force;
+    let plan = Plan::new(sc, opts)?;
+    let mut warnings = plan.warnings(sc, opts);
+    let mut rec = Recorder::new(sc, kind, opts, &plan, &mut *hooks.progress);
+    match &opts.bridge {
+        BridgeKind::Modal => {
+            let sys = sc.coupled_system(force)?;
+            preflight(&sys, &plan.grid, opts, sc, &mut warnings)?;
+            warnings.iter().for_each(|w| (hooks.warn)(w));
+            integrate_modal(&sys, &plan.grid, opts, &mut rec)?;
+        }
+        BridgeKind::Fe(fe) => {
+            let sys = sc.fe_coupled_system(force, fe)?;
+            preflight(&sys, &plan.grid, opts, sc, &mut warnings)?;
+            warnings.iter().for_each(|w| (hooks.warn)(w));
+            integrate_fe(sys, &plan.grid, opts, &mut rec)?;
+        }
+    }
+    Ok(rec.finish())
+}
+
+/// The checks that need the system, before any warning is shown: the stability of RK4 and of a
+/// conditionally stable Newmark-β, and RK45 on stiff modes.
+fn preflight<P: OdeProblem>(
+    sys: &P,
+    grid: &Grid,
+    opts: &SimOptions,
+    sc: &Scenario,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    match opts.method {
+        Method::Rk4 => rk4::check_stable(sys, grid, opts.substeps, &vec![0.0; sys.dim()]),
+        Method::Newmark => check_newmark_stable(sys, grid, opts),
+        Method::Rk45 => check_stiff(sys, grid, opts, sc, &mut |w| warnings.push(w.into())),
+    }
+}
+
+/// The grid of a run, its recording stride and its step count, checked against the bounds.
+pub struct Plan {
+    pub grid: Grid,
+    /// A row is recorded every `stride` grid points (and at the end).
+    pub stride: usize,
+    /// Rows recorded.
+    pub rows: usize,
+    /// Internal steps (fixed-step methods; the grid intervals for RK45).
+    pub steps: f64,
+    /// The time the contact needs to cross the span (s), when it moves.
+    crossing: Option<f64>,
+    /// The grid step differs from the requested `dt` by more than 0.1 %.
+    adjusted: bool,
+}
+
+impl Plan {
+    pub fn new(sc: &Scenario, opts: &SimOptions) -> Result<Plan> {
+        let default_end = sc.default_t_end();
+        let t_end = opts.t_end.unwrap_or(default_end);
+        if opts.dt > t_end {
+            return Err(Error::param(
+                "dt",
+                format!("{} s is longer than the run (t-end {t_end} s)", opts.dt),
+            ));
+        }
+        let n = (t_end / opts.dt - 1e-9).ceil().max(1.0);
+        let blame = |what: &str, count: f64, max: f64| {
+            // The value furthest from its usual size made the count too large.
+            let by_t = t_end / default_end;
+            let by_dt = 0.002 / opts.dt;
+            let by_sub = opts.substeps as f64;
+            let field = if by_sub >= by_t.max(by_dt) && opts.substeps > 1 {
+                "substeps"
+            } else if by_t > by_dt {
+                "t-end"
+            } else {
+                "dt"
+            };
+            Error::param(
+                field,
+                format!(
+                    "t-end {t_end} s with dt {} s and {} substeps gives {count:.3e} {what}, at most {max:.0e}",
+                    opts.dt, opts.substeps
+                ),
+            )
+        };
+        if n + 1.0 > MAX_GRID_POINTS as f64 {
+            return Err(blame("grid points", n + 1.0, MAX_GRID_POINTS as f64));
+        }
+        let steps = n * opts.substeps as f64;
+        if opts.method != Method::Rk45 && steps > MAX_STEPS {
+            return Err(blame("steps", steps, MAX_STEPS));
+        }
+        let grid = Grid::new(0.0, t_end, opts.dt)?;
+        let stride = output_stride(opts.output_interval, opts.dt, "output-interval")?;
+        let rows = grid.n.div_ceil(stride) + 1;
+        let bytes = rows as f64 * (56.0 + 8.0 * sc.bridge.n_modes as f64);
+        if bytes > MAX_RECORD_BYTES {
+            return Err(Error::param(
+                if opts.output_interval.is_some() { "output-interval" } else { "dt" },
+                format!(
+                    "recording {rows} rows would take {:.1} GB: record less often (output-interval)",
+                    bytes / 1e9
+                ),
+            ));
+        }
+        Ok(Plan {
+            grid,
+            stride,
+            rows,
+            steps,
+            crossing: sc.exit_time().map(|_| sc.bridge.length / sc.speed()),
+            adjusted: (grid.dt / opts.dt - 1.0).abs() > 1e-3,
+        })
+    }
+
+    /// Warnings about the resolution of the crossing and of the highest mode.
+    pub fn warnings(&self, sc: &Scenario, opts: &SimOptions) -> Vec<String> {
+        let mut out = Vec::new();
+        let g = &self.grid;
+        if self.adjusted {
+            out.push(format!(
+                "dt = {} s does not divide the run 0..{} s: the grid uses {} steps of {:.6} s",
+                opts.dt,
+                g.t_end(),
+                g.n,
+                g.dt
+            ));
+        }
+        let fixed = opts.method != Method::Rk45;
+        let h = g.dt / opts.substeps as f64;
+        if let Some(tc) = self.crossing {
+            let (step, what) = if fixed {
+                (h, "steps")
+            } else {
+                (g.dt, "grid points")
+            };
+            if tc / step < MIN_STEPS_PER_CROSSING {
+                out.push(format!(
+                    "the crossing ({tc:.3} s on the span) gets only {:.1} {what} of {step:.3e} s: the response and the summary are meaningless; use dt <= {:.3e} s",
+                    tc / step,
+                    tc / 50.0
+                ));
+            }
+        }
+        if fixed {
+            out.extend(mode_resolution(sc, opts, h));
+        }
+        out
+    }
+}
+
+/// Grid points per recorded row for `interval` on a grid of step `dt` (1 when None).
+pub fn output_stride(interval: Option<f64>, dt: f64, field: &str) -> Result<usize> {
+    let Some(o) = interval else { return Ok(1) };
+    if !(o.is_finite() && o > 0.0) {
+        return Err(Error::param(
+            field,
+            format!("must be a finite interval > 0, got {o}"),
+        ));
+    }
+    let k = (o / dt).round();
+    if k < 1.0 || (k * dt - o).abs() > 1e-6 * o {
+        return Err(Error::param(
+            field,
+            format!("{o} s must be a whole multiple of the step {dt} s"),
+        ));
+    }
+    Ok(k as usize)
+}
+
+/// The highest mode of the model (modal: mode N; FE: mode 1, its element modes are not meant to
+/// be resolved) and the vehicle, against a fixed step `h`.
+fn mode_resolution(sc: &Scenario, opts: &SimOptions, h: f64) -> Option<String> {
+    let b = &sc.bridge;
+    let top = match opts.bridge {
+        BridgeKind::Modal => b.n_modes,
+        BridgeKind::Fe(_) => 1,
+    };
+    let per_period = |w: f64| 2.0 * std::f64::consts::PI / (w * h);
+    let resolved = (1..=top)
+        .take_while(|&n| per_period(b.omega(n)) >= MIN_STEPS_PER_PERIOD)
+        .count();
+    if resolved == top {
+        return None;
+    }
+    let w = b.omega(top);
+    let which = if top == 1 {
+        "mode 1 poorly".to_string()
+    } else if resolved == 0 {
+        format!("modes 1-{top} poorly")
+    } else {
+        format!(
+            "modes {}-{top} poorly (1-{resolved} are resolved)",
+            resolved + 1
+        )
+    };
+    Some(format!(
+        "step dt/substeps = {h:.3e} s resolves {which}: mode {top} ({:.4} Hz) gets {:.2} steps per period (>= {MIN_STEPS_PER_PERIOD} keep its period error near 3 %); use steps <= {:.3e} s or fewer modes",
+        w / (2.0 * std::f64::consts::PI),
+        per_period(w),
+        2.0 * std::f64::consts::PI / (w * MIN_STEPS_PER_PERIOD)
+    ))
+}
+
+/// RK45 on stiff modes: refused when even its stability-limited step count exceeds the step
+/// budget, warned about up front when that count is large (minutes of work).
+fn check_stiff<P: OdeProblem>(
+    sys: &P,
+    grid: &Grid,
+    opts: &SimOptions,
+    sc: &Scenario,
+    warn: &mut dyn FnMut(&str),
+) -> Result<()> {
+    if opts.method != Method::Rk45 {
+        return Ok(());
+    }
+    let y0 = vec![0.0; sys.dim()];
+    let rho = crate::solvers::spectral_radius_over(sys, grid, &y0);
+    let least = dopri5::stability_limited_steps(rho, grid.t_end() - grid.t0);
+    let model = match opts.bridge {
+        BridgeKind::Modal => format!("{} modes", sc.bridge.n_modes),
+        BridgeKind::Fe(o) => format!("FE bridge of {} elements", o.elements),
+    };
+    let what = format!(
+        "rk45 on the {model} is held back by the stiff highest mode (|λ| ≈ {rho:.3e} 1/s): steps <= {:.2e} s, at least {least:.2e} of them",
+        dopri5::STABILITY_BOUND / rho
+    );
+    let better = format!(
+        "newmark is unconditionally stable and needs only the {} grid steps{}",
+        grid.n,
+        match opts.bridge {
+            BridgeKind::Modal => " (vbi cosim advances every mode by its exact step)",
+            BridgeKind::Fe(_) => "",
+        }
+    );
+    let budget = dopri5::Options::default().max_steps as f64;
+    if least > budget {
+        return Err(Error::param(
+            "method",
+            format!("{what}, over the budget of {budget:.0e}; {better}"),
+        ));
+    }
+    if least > WARN_RK45_STEPS {
+        warn(&format!("{what} (minutes); {better}"));
+    }
+    Ok(())
+}
+
+/// Records every `stride`-th grid point into a [`TimeSeries`], summarizes every one, and
+/// reports progress about every 0.1 %.
+struct Recorder<'a> {
+    ts: TimeSeries,
+    summary: SummaryBuilder,
+    stride: usize,
+    n: usize,
+    i: usize,
+    tick: usize,
+    progress: Option<&'a mut dyn FnMut(f64)>,
+}
+
+impl<'a> Recorder<'a> {
+    fn new(
+        sc: &Scenario,
+        kind: VehicleKind,
+        opts: &SimOptions,
+        plan: &Plan,
+        progress: &'a mut dyn FnMut(f64),
+    ) -> Self {
+        let nq = match opts.bridge {
+            BridgeKind::Modal => sc.bridge.n_modes,
+            BridgeKind::Fe(_) => 0,
+        };
+        Recorder {
+            ts: TimeSeries {
+                rows: Vec::with_capacity(plan.rows),
+                modal: Vec::with_capacity(plan.rows * nq),
+            },
+            summary: SummaryBuilder::new(sc, kind),
+            stride: plan.stride,
+            n: plan.grid.n,
+            i: 0,
+            tick: (plan.grid.n / 1000).max(1),
+            progress: Some(progress),
+        }
+    }
+
+    /// Grid point `self.i` with its outputs and modal coordinates (empty for FE).
+    fn push(&mut self, o: Outputs, q: &[f64]) {
+        self.summary.push(&o);
+        if self.i % self.stride == 0 || self.i == self.n {
+            self.ts.rows.push(o);
+            self.ts.modal.extend_from_slice(q);
+        }
+        if self.i % self.tick == 0 {
+            if let Some(p) = self.progress.as_mut() {
+                p(self.i as f64 / self.n as f64);
+            }
+        }
+        self.i += 1;
+    }
+
+    fn finish(mut self) -> (TimeSeries, Summary) {
+        if let Some(p) = self.progress.as_mut() {
+            p(1.0);
+        }
+        (self.ts, self.summary.finish())
+    }
+}
+
+fn dopri5_options(opts: &SimOptions) -> dopri5::Options {
+    dopri5::Options {
+        rtol: opts.rtol,
+        atol: opts.atol,
+        ..Default::default()
+    }
+}
+
+/// Refuses a conditionally stable Newmark-β (β < γ/2) above its limit ω h ≤ 1/√(γ/2 − β).
+fn check_newmark_stable<P: OdeProblem>(sys: &P, grid: &Grid, opts: &SimOptions) -> Result<()> {
+    let nm = opts.newmark;
+    if nm.beta >= nm.gamma / 2.0 {
+        return Ok(());
+    }
+    let h = grid.dt / opts.substeps as f64;
+    let rho = crate::solvers::spectral_radius_over(sys, grid, &vec![0.0; sys.dim()]);
+    let limit = 1.0 / (nm.gamma / 2.0 - nm.beta).sqrt() / 1.1;
+    if rho * h > limit {
+        return Err(Error::param(
+            "dt",
+            format!(
+                "Newmark with beta = {} < gamma/2 is only conditionally stable: the fastest mode (ω ≈ {rho:.3e} rad/s) needs steps <= {:.3e} s, dt/substeps is {h:.3e} s; use substeps >= {} or beta >= gamma/2",
+                nm.beta,
+                limit / rho,
+                (grid.dt * rho / limit).ceil()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Integrates the modal system over `grid` into `rec`.
+fn integrate_modal(
+    sys: &CoupledSystem,
+    grid: &Grid,
+    opts: &SimOptions,
+    rec: &mut Recorder,
+) -> Result<()> {
     let nd = sys.n_dof();
     let nq = sys.bridge.n_modes();
-    let mut ts = TimeSeries {
-        rows: Vec::with_capacity(grid.n + 1),
-        modal: Vec::with_capacity(grid.n + 1),
-    };
     let y0 = vec![0.0; 2 * nd];
     match opts.method {
         Method::Rk45 => {
-            let o = dopri5::Options {
-                rtol: opts.rtol,
-                atol: opts.atol,
-                ..Default::default()
-            };
-            dopri5::integrate(&sys, &y0, grid, &o, |t, y| {
-                ts.rows.push(sys.outputs(t, y));
-                ts.modal.push(y[..nq].to_vec());
+            dopri5::integrate(sys, &y0, grid, &dopri5_options(opts), |t, y| {
+                rec.push(sys.outputs(t, y), &y[..nq])
             })?;
         }
         Method::Rk4 => {
-            rk4::integrate(&sys, &y0, grid, opts.substeps, |t, y| {
-                ts.rows.push(sys.outputs(t, y));
-                ts.modal.push(y[..nq].to_vec());
+            rk4::integrate(sys, &y0, grid, opts.substeps, |t, y| {
+                rec.push(sys.outputs(t, y), &y[..nq])
             })?;
         }
         Method::Newmark => {
@@ -241,47 +712,31 @@ pub fn run(sys: CoupledSystem, grid: &Grid, opts: &SimOptions) -> Result<TimeSer
                 &y0[nd..],
                 grid,
                 opts.substeps,
-                |t, u, v, a| {
-                    ts.rows.push(sys.outputs_with(t, u, v, a));
-                    ts.modal.push(u[..nq].to_vec());
-                },
+                |t, u, v, a| rec.push(sys.outputs_with(t, u, v, a), &u[..nq]),
             )?;
         }
     }
-    Ok(ts)
+    Ok(())
 }
 
-/// Integrates an already-built FE system over `grid` (CSV without modal columns).
-pub fn run_fe(sys: FeCoupledSystem, grid: &Grid, opts: &SimOptions) -> Result<TimeSeries> {
+/// Integrates the FE system over `grid` into `rec` (no modal columns).
+fn integrate_fe(
+    sys: FeCoupledSystem,
+    grid: &Grid,
+    opts: &SimOptions,
+    rec: &mut Recorder,
+) -> Result<()> {
     let nd = sys.n_dof();
-    let mut ts = TimeSeries {
-        rows: Vec::with_capacity(grid.n + 1),
-        modal: Vec::new(),
-    };
     let y0 = vec![0.0; 2 * nd];
     match opts.method {
         Method::Rk45 => {
-            let o = dopri5::Options {
-                rtol: opts.rtol,
-                atol: opts.atol,
-                ..Default::default()
-            };
-            dopri5::integrate(&sys, &y0, grid, &o, |t, y| ts.rows.push(sys.outputs(t, y)))?;
+            dopri5::integrate(&sys, &y0, grid, &dopri5_options(opts), |t, y| {
+                rec.push(sys.outputs(t, y), &[])
+            })?;
         }
         Method::Rk4 => {
-            let h = grid.dt / opts.substeps.max(1) as f64;
-            let h_max = sys.rk4_stable_step()?;
-            if h > h_max {
-                return Err(Error::param(
-                    "dt",
-                    format!(
-                        "RK4 is unstable on the FE bridge with dt/substeps = {h:.3e} s (its highest frequency needs <= {h_max:.3e} s): use substeps >= {}, fewer elements, or newmark",
-                        (grid.dt / h_max).ceil()
-                    ),
-                ));
-            }
             rk4::integrate(&sys, &y0, grid, opts.substeps, |t, y| {
-                ts.rows.push(sys.outputs(t, y))
+                rec.push(sys.outputs(t, y), &[])
             })?;
         }
         Method::Newmark => {
@@ -294,9 +749,38 @@ pub fn run_fe(sys: FeCoupledSystem, grid: &Grid, opts: &SimOptions) -> Result<Ti
                 &y0[nd..],
                 grid,
                 opts.substeps,
-                |t, u, v, a| ts.rows.push(observer.outputs_with(t, u, v, a)),
+                |t, u, v, a| rec.push(observer.outputs_with(t, u, v, a), &[]),
             )?;
         }
     }
-    Ok(ts)
+    Ok(())
+}
+
+/// Integrates an already-built modal system over `grid`, recording every grid point.
+pub fn run(sys: CoupledSystem, grid: &Grid, opts: &SimOptions) -> Result<TimeSeries> {
+    let mut rec = bare_recorder(grid, sys.bridge.n_modes());
+    integrate_modal(&sys, grid, opts, &mut rec)?;
+    Ok(rec.ts)
+}
+
+/// Integrates an already-built FE system over `grid`, recording every grid point.
+pub fn run_fe(sys: FeCoupledSystem, grid: &Grid, opts: &SimOptions) -> Result<TimeSeries> {
+    let mut rec = bare_recorder(grid, 0);
+    integrate_fe(sys, grid, opts, &mut rec)?;
+    Ok(rec.ts)
+}
+
+fn bare_recorder(grid: &Grid, nq: usize) -> Recorder<'static> {
+    Recorder {
+        ts: TimeSeries {
+            rows: Vec::with_capacity(grid.n + 1),
+            modal: Vec::with_capacity((grid.n + 1) * nq),
+        },
+        summary: SummaryBuilder::new(&Scenario::default(), VehicleKind::Force),
+        stride: 1,
+        n: grid.n,
+        i: 0,
+        tick: usize::MAX,
+        progress: None,
+    }
 }

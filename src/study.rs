@@ -7,12 +7,11 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::cosim::{macro_grid, reference, run_system, Comparison};
+use crate::cosim::{macro_grid, reference_for, run_system, Comparison, CosimResult, ReferenceCase};
 use crate::error::{Error, Result};
 use crate::master::system::SystemSpec;
 use crate::master::{Algorithm, MasterOptions};
-use crate::scenario::Scenario;
-use crate::simulate::VehicleKind;
+use crate::simulate::output_stride;
 
 /// One co-simulation of the study.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,14 +41,16 @@ pub fn default_steps() -> Vec<f64> {
     (0..6).map(|i| 0.008 / f64::powi(2.0, i)).collect()
 }
 
-/// Runs the study; `tick` is called after each co-simulation.
+/// Runs the study of `spec` against its monolithic counterpart `case`; errors are measured every
+/// `output_interval` seconds (a multiple of every H; None: at every macro step). `tick` is called
+/// after each co-simulation.
 pub fn run(
-    sc: &Scenario,
-    kind: VehicleKind,
+    case: &ReferenceCase,
     spec: &SystemSpec,
     steps: &[f64],
     schemes: &[(Algorithm, usize)],
     t_end: Option<f64>,
+    output_interval: Option<f64>,
     mut tick: impl FnMut(),
 ) -> Result<Vec<StudyRow>> {
     if steps.is_empty() {
@@ -58,11 +59,16 @@ pub fn run(
     let mut hs = steps.to_vec();
     hs.sort_by(|a, b| b.total_cmp(a));
     hs.dedup();
+    let sc = &case.scenario;
     let on = sc.exit_time().map(|te| (0.0, te));
     let mut rows = Vec::with_capacity(hs.len() * schemes.len());
     for &h in &hs {
         let grid = macro_grid(sc, h, t_end)?;
-        let r = reference(sc, kind, &grid)?;
+        let stride = output_stride(output_interval, h, "--output-interval")?;
+        let r = reference_for(sc, case.kind, &grid, case.bridge)?;
+        let cmp = |res: &CosimResult, w| {
+            Comparison::of_columns(res, &r, w, &case.w_column, case.u_column.as_deref(), stride)
+        };
         for &(algorithm, p) in schemes {
             let opts = MasterOptions {
                 algorithm,
@@ -70,9 +76,9 @@ pub fn run(
                 ..Default::default()
             };
             let res = run_system(spec, grid, &opts)?;
-            let all = Comparison::of(&res, &r, None);
+            let all = cmp(&res, None);
             let on_span = match on {
-                Some(w) => Comparison::of(&res, &r, Some(w)),
+                Some(w) => cmp(&res, Some(w)),
                 None => all,
             };
             let prev = rows

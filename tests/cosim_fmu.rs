@@ -161,12 +161,17 @@ fn the_step_size_study_reports_orders_1_2_3_and_writes_csv_and_svg() {
         .flat_map(|&a| (0..=2).map(move |p| (a, p)))
         .collect();
     let mut ticks = 0;
-    let rows = vbi_cosim::study::run(
+    let case = vbi_cosim::cosim::ReferenceCase::of_scenario(
         &sc,
         VehicleKind::Oscillator,
+        Default::default(),
+    );
+    let rows = vbi_cosim::study::run(
+        &case,
         &spec,
         &[0.002, 0.004, 0.001],
         &schemes,
+        None,
         None,
         || ticks += 1,
     )

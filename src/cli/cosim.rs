@@ -6,7 +6,10 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 
 use super::{BridgeArgs, ScenarioArgs};
-use crate::cosim::{fmu_dir, macro_grid, reference_for, run_system, Comparison, FE_REFERENCE_STEP};
+use crate::cosim::{
+    builtin_system, macro_grid, reference_case, reference_for, run_system, short, Comparison,
+    CosimResult, ReferenceCase, FE_REFERENCE_STEP,
+};
 use crate::error::{Error, Result};
 use crate::importer::Fmu;
 use crate::master::system::SystemSpec;
@@ -56,75 +59,121 @@ pub struct SystemArgs {
     pub no_restart: bool,
 }
 
+/// A system ready to run: the spec, notes for the user, the run's end, and its monolithic
+/// counterpart (or why it has none).
+pub struct Setup {
+    pub spec: SystemSpec,
+    pub notes: Vec<String>,
+    pub t_end: f64,
+    pub case: std::result::Result<ReferenceCase, String>,
+}
+
 impl SystemArgs {
-    /// The system for scenario `sc`, with a note for the user when something was adapted.
+    /// The system for scenario `sc` on the modal bridge (the built-in coupling, or `--system`).
     pub fn spec(&self, sc: &Scenario, kind: VehicleKind) -> Result<(SystemSpec, Vec<String>)> {
-        let mut notes = Vec::new();
-        let mut spec = match &self.system {
-            Some(p) => {
-                if self.vehicle_fmu.is_some() {
-                    return Err(Error::param(
-                        "--vehicle-fmu",
-                        "cannot be combined with --system (name the FMU in the system file)",
-                    ));
-                }
-                SystemSpec::load(p)?
-            }
+        let s = self.setup(sc, kind, BridgeKind::Modal, None)?;
+        Ok((s.spec, s.notes))
+    }
+
+    /// The built-in coupling of `sc` on `bridge`, or the `--system` file; `t_end` as given.
+    pub fn setup(
+        &self,
+        sc: &Scenario,
+        kind: VehicleKind,
+        bridge: BridgeKind,
+        t_end: Option<f64>,
+    ) -> Result<Setup> {
+        let mut s = match &self.system {
+            Some(p) => self.file_setup(p, t_end)?,
             None => {
-                if self.vehicle_fmu.is_some() && kind == VehicleKind::Force {
-                    return Err(Error::param(
-                        "--vehicle-fmu",
-                        "needs --vehicle oscillator (it replaces Vehicle.fmu)",
-                    ));
+                let end = t_end.unwrap_or_else(|| sc.default_t_end());
+                let (spec, notes) = builtin_system(
+                    sc,
+                    kind,
+                    bridge,
+                    self.fmu_dir.as_deref(),
+                    self.vehicle_fmu.as_deref(),
+                    end,
+                )?;
+                let mut case = ReferenceCase::of_scenario(sc, kind, bridge);
+                if !spec.record.iter().any(|r| r.column == "u") {
+                    case.u_column = None;
                 }
-                let dir = fmu_dir(self.fmu_dir.as_deref())?;
-                let mut spec =
-                    crate::systems::bridge_vehicle(sc, kind, &dir, self.vehicle_fmu.as_deref());
-                if let Some(p) = &self.vehicle_fmu {
-                    let fmu = Fmu::open(p)
-                        .map_err(|e| Error::Fmi(format!("--vehicle-fmu: {}", strip(&e))))?;
-                    let md = fmu.description();
-                    if md.variable("u").is_none() {
-                        spec.record.retain(|r| r.variable != "vehicle.u");
-                        notes.push(format!(
-                            "{} has no output `u`: the u column is NaN",
-                            p.display()
-                        ));
-                    }
-                    let missing: Vec<&str> = spec.components[1]
-                        .optional_parameters
-                        .keys()
-                        .filter(|k| md.variable(k).is_none())
-                        .map(String::as_str)
-                        .collect();
-                    if !missing.is_empty() {
-                        notes.push(format!(
-                            "{} has no parameter(s) {}: left at the FMU's own values",
-                            p.display(),
-                            missing.join(", ")
-                        ));
-                    }
+                let case = Ok(case);
+                Setup {
+                    spec,
+                    notes,
+                    t_end: end,
+                    case,
                 }
-                spec
             }
         };
         if let Some(o) = &self.order {
-            spec.order = o.split(',').map(|s| s.trim().to_string()).collect();
-            if spec.order.len() != spec.components.len() {
+            s.spec.order = o.split(',').map(|x| x.trim().to_string()).collect();
+            if s.spec.order.len() != s.spec.components.len() {
                 return Err(Error::param(
                     "--order",
                     format!(
                         "must name all {} components, got `{o}`",
-                        spec.components.len()
+                        s.spec.components.len()
                     ),
                 ));
             }
         }
         if self.no_restart {
-            spec.restart_times.clear();
+            s.spec.restart_times.clear();
         }
-        Ok((spec, notes))
+        Ok(s)
     }
+
+    /// A `--system` file: its own parameters decide the reference and the default end.
+    fn file_setup(&self, p: &std::path::Path, t_end: Option<f64>) -> Result<Setup> {
+        for (flag, given) in [
+            ("--vehicle-fmu", self.vehicle_fmu.is_some()),
+            ("--fmu-dir", self.fmu_dir.is_some()),
+        ] {
+            if given {
+                return Err(Error::param(
+                    flag,
+                    "cannot be combined with --system (name the FMUs in the system file)",
+                ));
+            }
+        }
+        let spec = SystemSpec::load(p)?;
+        spec.resolve()?;
+        let case = reference_case(&spec);
+        let end = match (t_end, &case) {
+            (Some(t), _) => t,
+            (None, Ok(c)) => c.scenario.default_t_end(),
+            (None, Err(_)) => default_stop_time(&spec).ok_or_else(|| {
+                Error::param(
+                    "--t-end",
+                    "is needed: the system is not the built-in Bridge-vehicle coupling and its FMUs give no default stop time",
+                )
+            })?,
+        };
+        if let Some(t) = spec.restart_times.iter().find(|t| **t >= end) {
+            return Err(Error::param(
+                "restart_times",
+                format!("{t} is not inside the run 0..{end} s"),
+            ));
+        }
+        Ok(Setup {
+            spec,
+            notes: Vec::new(),
+            t_end: end,
+            case,
+        })
+    }
+}
+
+/// The latest DefaultExperiment stopTime of the system's FMUs.
+fn default_stop_time(spec: &SystemSpec) -> Option<f64> {
+    spec.components
+        .iter()
+        .filter_map(|c| Fmu::open(&c.fmu).ok())
+        .filter_map(|f| f.description().default_experiment.stop_time)
+        .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))))
 }
 
 #[derive(Args, Debug)]
@@ -157,65 +206,65 @@ pub struct CosimArgs {
     /// Write the time series to this CSV file (t,w_mid,u,F,w_contact,x,a_mid).
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
+    /// Write a CSV row every this many seconds (a multiple of --macro-step; default: every macro
+    /// step), as fmpy's output_interval.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub output_interval: Option<f64>,
     /// Skip the comparison with the monolithic RK45 solution.
     #[arg(long)]
     pub no_compare: bool,
 }
 
 pub fn run(a: CosimArgs) -> Result<()> {
+    if a.system.system.is_some() {
+        refuse_scenario_flags(&a.scenario, Some(&a.bridge))?;
+    }
     let sc = a.scenario.scenario()?;
     let kind: VehicleKind = a.scenario.vehicle.into();
-    let grid = macro_grid(&sc, a.macro_step, a.scenario.t_end)?;
     let bridge = a.bridge.kind()?;
-    let (mut spec, notes) = a.system.spec(&sc, kind)?;
-    if let BridgeKind::Fe(fe) = &bridge {
-        fe_bridge_component(&a, fe, &mut spec)?;
+    if let BridgeKind::Fe(_) = &bridge {
+        if a.scenario.modes.is_some() {
+            return Err(Error::param(
+                "--modes",
+                "applies to --bridge modal only (the FE bridge takes --elements)",
+            ));
+        }
     }
+    let setup = a.system.setup(&sc, kind, bridge, a.scenario.t_end)?;
+    let case_sc = setup.case.as_ref().map(|c| &c.scenario).unwrap_or(&sc);
+    let grid = macro_grid(case_sc, a.macro_step, Some(setup.t_end))?;
+    let stride =
+        crate::simulate::output_stride(a.output_interval, a.macro_step, "--output-interval")?;
+    super::check_output("--out", a.out.as_deref())?;
     let opts = MasterOptions {
         algorithm: a.algorithm.into(),
         extrapolation: a.extrapolation as usize,
         output_derivatives: a.output_derivatives,
         ..Default::default()
     };
-    let res = run_system(&spec, grid, &opts)?;
-    println!(
-        "vbi cosim: {} at {} km/h, {}, {}, H = {} s, extrapolation {}",
-        kind.name(),
-        sc.speed_kmh,
-        bridge.describe(sc.bridge.n_modes),
-        opts.algorithm.name(),
-        grid.dt,
-        opts.extrapolation
-    );
-    for n in &notes {
+    print_header(&setup, &opts, &grid);
+    for n in setup
+        .notes
+        .iter()
+        .chain(&crate::cosim::grid_note(a.macro_step, &grid))
+    {
         println!("  note: {n}");
     }
+    if let Some(w) = crate::cosim::crossing_warning(case_sc, &grid) {
+        eprintln!("warning: {w}");
+    }
+    let res = run_system(&setup.spec, grid, &opts)?;
     println!(
         "  {} macro steps through the FMUs' C ABI in {:.1} ms ({:.2} us per step)",
         res.steps,
         res.loop_seconds * 1e3,
         res.loop_seconds * 1e6 / res.steps.max(1) as f64
     );
-    if let Some(ts) = res.time_series() {
-        super::simulate::print_summary(&Summary::of(&ts, &sc, kind));
+    if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
+        super::simulate::print_summary(&Summary::of(&ts, &c.scenario, c.kind));
     }
     if !a.no_compare {
-        if res.column("w_mid").is_none() {
-            println!("  comparison skipped: the system records no `w_mid` column");
-        } else {
-            if a.system.system.is_some() {
-                println!(
-                    "  note: compared with the monolithic solution of the scenario (flags / --scenario)"
-                );
-            }
-            let r = reference_for(&sc, kind, &grid, bridge)?;
-            if matches!(bridge, BridgeKind::Fe(_)) {
-                println!(
-                    "  reference: the same FE model by Newmark-beta, steps <= {FE_REFERENCE_STEP:e} s (own error ~1e-6 of the peak)"
-                );
-            }
-            print_comparison(&Comparison::of(&res, &r, None));
-        }
+        compare(&res, &setup, &grid)?;
     }
     if let Some(p) = &a.out {
         let missing_u = if kind == VehicleKind::Force {
@@ -223,54 +272,80 @@ pub fn run(a: CosimArgs) -> Result<()> {
         } else {
             f64::NAN
         };
-        res.write_csv(p, missing_u)?;
-        println!("wrote {} ({} rows)", p.display(), grid.n + 1);
+        let rows = res.write_csv(p, missing_u, stride)?;
+        println!("wrote {} ({rows} rows)", p.display());
     }
     Ok(())
 }
 
-/// Makes the Bridge component the FE beam of `fe` (`n_elements`), refusing what the Bridge FMU
-/// cannot do (Rayleigh damping, a system file, too many elements, `--modes`).
-fn fe_bridge_component(
-    a: &CosimArgs,
-    fe: &crate::physics::FeOptions,
-    spec: &mut SystemSpec,
-) -> Result<()> {
-    if a.system.system.is_some() {
-        return Err(Error::param(
-            "--bridge",
-            "fe cannot be combined with --system (set the bridge's n_elements in the system file)",
-        ));
+fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid) {
+    match &setup.case {
+        Ok(c) => println!(
+            "vbi cosim: {} at {} km/h, {}, {}, H = {} s, extrapolation {}",
+            c.kind.name(),
+            short(c.scenario.speed_kmh),
+            c.bridge.describe(c.scenario.bridge.n_modes),
+            opts.algorithm.name(),
+            short(grid.dt),
+            opts.extrapolation
+        ),
+        Err(_) => println!(
+            "vbi cosim: {} components, {}, H = {} s, extrapolation {}",
+            setup.spec.components.len(),
+            opts.algorithm.name(),
+            short(grid.dt),
+            opts.extrapolation
+        ),
     }
-    if a.bridge.rayleigh.is_some() {
-        return Err(Error::param(
-            "--rayleigh",
-            "the Bridge FMU damps its FE beam with c/m (parameter c) only",
-        ));
+}
+
+/// With `--system` the system file holds the case: the scenario flags would be ignored.
+pub fn refuse_scenario_flags(s: &ScenarioArgs, bridge: Option<&BridgeArgs>) -> Result<()> {
+    let fe = bridge.is_some_and(|b| b.bridge != super::BridgeArg::Modal);
+    for (flag, given) in [
+        ("--speed-kmh", s.speed_kmh.is_some()),
+        ("--modes", s.modes.is_some()),
+        ("--scenario", s.scenario.is_some()),
+        ("--vehicle", s.vehicle != super::VehicleArg::Oscillator),
+        ("--bridge", fe),
+    ] {
+        if given {
+            return Err(Error::param(
+                flag,
+                "cannot be combined with --system (set the parameters in the system file)",
+            ));
+        }
     }
-    if a.scenario.modes.is_some() {
-        return Err(Error::param(
-            "--modes",
-            "applies to --bridge modal only (the FE bridge takes --elements)",
-        ));
+    Ok(())
+}
+
+/// Prints the comparison with the monolithic counterpart of the system, or why there is none.
+fn compare(res: &CosimResult, setup: &Setup, grid: &crate::solvers::Grid) -> Result<()> {
+    let c = match &setup.case {
+        Ok(c) => c,
+        Err(why) => {
+            println!("  no monolithic reference for this system: {why}");
+            return Ok(());
+        }
+    };
+    if res.column(&c.w_column).is_none() {
+        println!("  comparison skipped: the system records no midspan deflection");
+        return Ok(());
     }
-    let max = crate::physics::fe_modal::MAX_MODAL_ELEMENTS;
-    if fe.elements > max {
-        return Err(Error::param(
-            "--elements",
-            format!(
-                "the Bridge FMU takes at most {max} elements, got {}",
-                fe.elements
-            ),
-        ));
+    let r = reference_for(&c.scenario, c.kind, grid, c.bridge)?;
+    if matches!(c.bridge, BridgeKind::Fe(_)) {
+        println!(
+            "  reference: the same FE model by Newmark-beta, steps <= {FE_REFERENCE_STEP:e} s (own error ~1e-6 of the peak)"
+        );
     }
-    let c = spec
-        .components
-        .iter_mut()
-        .find(|c| c.name == "bridge")
-        .ok_or_else(|| Error::Msg("the system has no `bridge` component".into()))?;
-    c.parameters.remove("n_modes");
-    c.parameters.insert("n_elements".into(), fe.elements as f64);
+    print_comparison(&Comparison::of_columns(
+        res,
+        &r,
+        None,
+        &c.w_column,
+        c.u_column.as_deref(),
+        1,
+    ));
     Ok(())
 }
 
@@ -295,17 +370,13 @@ pub fn print_comparison(c: &Comparison) {
 
 /// A ratio as a percentage, in scientific notation when small.
 pub fn pct(r: f64) -> String {
+    if !r.is_finite() {
+        return "n/a".into();
+    }
     let p = 100.0 * r;
     if p.abs() >= 0.01 {
         format!("{p:.4}")
     } else {
         format!("{p:.2e}")
-    }
-}
-
-fn strip(e: &Error) -> String {
-    match e {
-        Error::Fmi(m) => m.clone(),
-        other => other.to_string(),
     }
 }

@@ -99,7 +99,7 @@ pub struct BridgeArgs {
     #[arg(long, value_enum, default_value_t = BridgeArg::Modal)]
     pub bridge: BridgeArg,
     /// Number of beam elements of the FE bridge (default 60, as the seed's SOFiSTiK model).
-    #[arg(long)]
+    #[arg(long, value_parser = count_parser, allow_negative_numbers = true)]
     pub elements: Option<usize>,
     /// Rayleigh damping of the FE bridge instead of c/m: ZETA1,F1_HZ,ZETA2,F2_HZ.
     #[arg(
@@ -162,7 +162,7 @@ pub struct ScenarioArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub speed_kmh: Option<f64>,
     /// Number of bridge modes N (default: the scenario's, 1).
-    #[arg(long)]
+    #[arg(long, value_parser = count_parser, allow_negative_numbers = true)]
     pub modes: Option<usize>,
     /// End time in s (default: time on the span + 2 s).
     #[arg(long, allow_negative_numbers = true)]
@@ -205,6 +205,11 @@ impl ScenarioArgs {
             {
                 Error::param("--modes", reason)
             }
+            Error::InvalidParameter { field, reason }
+                if field == "speed_kmh" && self.speed_kmh.is_some() =>
+            {
+                Error::param("--speed-kmh", reason)
+            }
             other => other,
         })?;
         Ok(sc)
@@ -241,6 +246,74 @@ pub fn main() -> i32 {
             1
         }
     }
+}
+
+/// A count given on the command line: a whole number >= 1 (a negative one gets this message, not
+/// clap's "unexpected argument '-1' found").
+pub fn count_parser(s: &str) -> std::result::Result<usize, String> {
+    match s.trim().parse::<i64>() {
+        Ok(n) if n >= 1 => usize::try_from(n).map_err(|e| e.to_string()),
+        Ok(n) => Err(format!("must be a whole number >= 1, got {n}")),
+        Err(_) => Err(format!("must be a whole number >= 1, got `{s}`")),
+    }
+}
+
+/// Library fields that are command-line flags (`dt` → `--dt`), so that an error names the flag.
+pub fn flag_error(e: Error) -> Error {
+    const FLAGS: [&str; 11] = [
+        "dt",
+        "t-end",
+        "substeps",
+        "rtol",
+        "atol",
+        "beta",
+        "gamma",
+        "output-interval",
+        "macro-step",
+        "method",
+        "steps",
+    ];
+    match e {
+        Error::InvalidParameter { field, reason } if FLAGS.contains(&field.as_str()) => {
+            Error::param(format!("--{field}"), reason)
+        }
+        other => other,
+    }
+}
+
+/// Checks before any work that `path` (the value of `flag`) can be written: not a folder, its
+/// folder exists, the file can be created. A file created by the check is removed again.
+pub fn check_output(flag: &str, path: Option<&std::path::Path>) -> Result<()> {
+    let Some(p) = path else { return Ok(()) };
+    let fail = |why: String| Error::param(flag, format!("cannot write {}: {why}", p.display()));
+    if p.is_dir() {
+        return Err(fail("it is a folder".into()));
+    }
+    let existed = p.exists();
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(p)
+        .map_err(|e| fail(e.to_string()))?;
+    if !existed {
+        let _ = std::fs::remove_file(p);
+    }
+    Ok(())
+}
+
+/// A progress bar on stderr over 0..=1000 (per mille), drawn only when stderr is a terminal.
+pub fn progress_bar(what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(1000);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{what} {{bar:40}} {{percent:>3}}% {{elapsed}} (eta {{eta}})"
+    )) {
+        bar.set_style(style);
+    }
+    bar
 }
 
 /// Folds a multi-line message into one line (clap's usage hints dropped).

@@ -7,7 +7,7 @@ use clap::Args;
 use super::{BridgeArgs, MethodArg, ScenarioArgs};
 use crate::error::{Error, Result};
 use crate::plot::{time_histories, Panel, Series};
-use crate::simulate::{simulate, SimOptions, Summary, VehicleKind};
+use crate::simulate::{simulate_with, Hooks, SimOptions, Summary, VehicleKind};
 
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
@@ -18,24 +18,28 @@ pub struct SimulateArgs {
     /// Integration method.
     #[arg(long, value_enum, default_value_t = MethodArg::Rk45)]
     pub method: MethodArg,
-    /// Output interval and fixed step of rk4/newmark, s.
+    /// Grid interval (and fixed step of rk4/newmark), s; the summary is taken on this grid.
     #[arg(long, default_value_t = 0.002, allow_negative_numbers = true)]
     pub dt: f64,
-    /// Internal steps per output interval (rk4, newmark).
-    #[arg(long, default_value_t = 1)]
-    pub substeps: usize,
-    /// Relative tolerance of rk45.
-    #[arg(long, default_value_t = 1e-8)]
-    pub rtol: f64,
-    /// Absolute tolerance of rk45.
-    #[arg(long, default_value_t = 1e-12)]
-    pub atol: f64,
-    /// Newmark β.
-    #[arg(long, default_value_t = 0.25)]
-    pub beta: f64,
-    /// Newmark γ.
-    #[arg(long, default_value_t = 0.5)]
-    pub gamma: f64,
+    /// Internal steps per grid interval (rk4, newmark; default 1).
+    #[arg(long, value_parser = super::count_parser, allow_negative_numbers = true)]
+    pub substeps: Option<usize>,
+    /// Relative tolerance of rk45 (default 1e-8).
+    #[arg(long, allow_negative_numbers = true)]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance of rk45 (default 1e-12).
+    #[arg(long, allow_negative_numbers = true)]
+    pub atol: Option<f64>,
+    /// Newmark β (default 0.25).
+    #[arg(long, allow_negative_numbers = true)]
+    pub beta: Option<f64>,
+    /// Newmark γ (default 0.5).
+    #[arg(long, allow_negative_numbers = true)]
+    pub gamma: Option<f64>,
+    /// Record a row every this many seconds (a multiple of --dt; default: every --dt), as fmpy's
+    /// output_interval. The summary is still taken on every grid point.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub output_interval: Option<f64>,
     /// Write the time series to this CSV file (t,w_mid,u,F,w_contact,x,a_mid, then q1.. for the
     /// modal bridge).
     #[arg(long, value_name = "FILE.csv")]
@@ -45,14 +49,47 @@ pub struct SimulateArgs {
     pub plot: Option<PathBuf>,
 }
 
+impl SimulateArgs {
+    /// The options, refusing flags that the chosen method does not use.
+    fn options(&self, bridge: crate::simulate::BridgeKind) -> Result<SimOptions> {
+        let method: crate::simulate::Method = self.method.into();
+        let name = method.name();
+        let only = |flag: &str, given: bool, methods: &str, ok: bool| -> Result<()> {
+            if given && !ok {
+                return Err(Error::param(
+                    flag,
+                    format!("applies to --method {methods} only, not {name}"),
+                ));
+            }
+            Ok(())
+        };
+        let rk45 = self.method == MethodArg::Rk45;
+        let nm = self.method == MethodArg::Newmark;
+        only("--substeps", self.substeps.is_some(), "rk4|newmark", !rk45)?;
+        only("--rtol", self.rtol.is_some(), "rk45", rk45)?;
+        only("--atol", self.atol.is_some(), "rk45", rk45)?;
+        only("--beta", self.beta.is_some(), "newmark", nm)?;
+        only("--gamma", self.gamma.is_some(), "newmark", nm)?;
+        let d = SimOptions::default();
+        Ok(SimOptions {
+            method,
+            bridge,
+            dt: self.dt,
+            t_end: self.scenario.t_end,
+            substeps: self.substeps.unwrap_or(1),
+            rtol: self.rtol.unwrap_or(d.rtol),
+            atol: self.atol.unwrap_or(d.atol),
+            newmark: crate::solvers::newmark::Params {
+                beta: self.beta.unwrap_or(d.newmark.beta),
+                gamma: self.gamma.unwrap_or(d.newmark.gamma),
+            },
+            output_interval: self.output_interval,
+        })
+    }
+}
+
 pub fn run(a: SimulateArgs) -> Result<()> {
     let sc = a.scenario.scenario()?;
-    if !(a.dt.is_finite() && a.dt > 0.0) {
-        return Err(Error::param(
-            "--dt",
-            format!("must be a finite step > 0, got {}", a.dt),
-        ));
-    }
     let bridge = a.bridge.kind()?;
     if let crate::simulate::BridgeKind::Fe(fe) = &bridge {
         if a.scenario.modes.is_some() {
@@ -67,24 +104,11 @@ pub fn run(a: SimulateArgs) -> Result<()> {
             other => other,
         })?;
     }
-    let opts = SimOptions {
-        method: a.method.into(),
-        bridge,
-        dt: a.dt,
-        t_end: a.scenario.t_end,
-        substeps: a.substeps.max(1),
-        rtol: a.rtol,
-        atol: a.atol,
-        newmark: crate::solvers::newmark::Params {
-            beta: a.beta,
-            gamma: a.gamma,
-        },
-    };
+    let opts = a.options(bridge)?;
+    opts.check().map_err(super::flag_error)?;
+    super::check_output("--out", a.out.as_deref())?;
+    super::check_output("--plot", a.plot.as_deref())?;
     let kind: VehicleKind = a.scenario.vehicle.into();
-    let (ts, s) = simulate(&sc, kind, &opts)?;
-    if let Some(p) = &a.out {
-        ts.write_csv(p)?;
-    }
     println!(
         "vbi simulate: {} at {} km/h, {}, {}, dt = {} s",
         kind.name(),
@@ -93,6 +117,21 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         opts.method.name(),
         opts.dt
     );
+    let bar = super::progress_bar("simulating");
+    let (ts, s) = simulate_with(
+        &sc,
+        kind,
+        &opts,
+        &mut Hooks {
+            warn: &mut |w| bar.suspend(|| eprintln!("warning: {w}")),
+            progress: &mut |f| bar.set_position((f * 1000.0) as u64),
+        },
+    )
+    .map_err(super::flag_error)?;
+    bar.finish_and_clear();
+    if let Some(p) = &a.out {
+        ts.write_csv(p)?;
+    }
     print_summary(&s);
     if let Some(p) = &a.out {
         println!("wrote {} ({} rows)", p.display(), ts.rows.len());

@@ -44,6 +44,10 @@ pub struct StepSizeArgs {
     /// Extrapolation orders to study.
     #[arg(long, value_delimiter = ',', default_values_t = [0u8, 1, 2], value_parser = clap::value_parser!(u8).range(0..=2))]
     pub extrapolations: Vec<u8>,
+    /// Measure the errors every this many seconds (a multiple of every H; default: at every macro
+    /// step of each H), as fmpy's output_interval: the same instants for every H.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub output_interval: Option<f64>,
     /// Folder for step_size.csv and step_size.svg.
     #[arg(long, value_name = "DIR", default_value = "study-step-size")]
     pub out_dir: PathBuf,
@@ -56,6 +60,9 @@ pub fn run(a: StudyArgs) -> Result<()> {
 }
 
 fn step_size(a: StepSizeArgs) -> Result<()> {
+    if a.system.system.is_some() {
+        super::cosim::refuse_scenario_flags(&a.scenario, None)?;
+    }
     let sc = a.scenario.scenario()?;
     let kind: VehicleKind = a.scenario.vehicle.into();
     let steps = match &a.steps {
@@ -87,7 +94,19 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
             ));
         }
     }
-    let (spec, notes) = a.system.spec(&sc, kind)?;
+    let setup = a.system.setup(
+        &sc,
+        kind,
+        crate::simulate::BridgeKind::Modal,
+        a.scenario.t_end,
+    )?;
+    let case = setup.case.map_err(|why| {
+        Error::param(
+            "--system",
+            format!("the study needs a monolithic reference and this system has none: {why}"),
+        )
+    })?;
+    let (spec, notes) = (setup.spec, setup.notes);
     let schemes: Vec<(Algorithm, usize)> = a
         .algorithms
         .iter()
@@ -105,16 +124,22 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} co-simulations {elapsed}")
             .map_err(|e| Error::Msg(e.to_string()))?,
     );
-    let rows = crate::study::run(&sc, kind, &spec, &steps, &schemes, a.scenario.t_end, || {
-        bar.inc(1)
-    });
+    let rows = crate::study::run(
+        &case,
+        &spec,
+        &steps,
+        &schemes,
+        Some(setup.t_end),
+        a.output_interval,
+        || bar.inc(1),
+    );
     bar.finish_and_clear();
     let rows = rows?;
     println!(
         "vbi study step-size: {} at {} km/h, {} mode(s); error against monolithic RK45 (rtol 1e-11)",
-        kind.name(),
-        sc.speed_kmh,
-        sc.bridge.n_modes
+        case.kind.name(),
+        crate::cosim::short(case.scenario.speed_kmh),
+        case.scenario.bridge.n_modes
     );
     for n in &notes {
         println!("  note: {n}");

@@ -144,14 +144,31 @@ impl SystemSpec {
                 ));
             }
         }
-        let mut links = Vec::with_capacity(self.connections.len());
+        if self.connections.is_empty() && self.components.len() > 1 {
+            return Err(Error::param(
+                "connections",
+                format!(
+                    "the system has {} components but no connections: they would run uncoupled",
+                    self.components.len()
+                ),
+            ));
+        }
+        let mut links: Vec<Link> = Vec::with_capacity(self.connections.len());
         for c in &self.connections {
             let what = format!("connection {} -> {}", c.from, c.to);
-            links.push(Link {
+            let link = Link {
                 from: self.port(&c.from, &what)?,
                 to: self.port(&c.to, &what)?,
-            });
+            };
+            if links.iter().any(|l| l.to == link.to) {
+                return Err(Error::param(
+                    what,
+                    format!("the input `{}` is already connected", c.to),
+                ));
+            }
+            links.push(link);
         }
+        self.check_records_and_restarts()?;
         let order = self
             .order
             .iter()
@@ -170,6 +187,38 @@ impl SystemSpec {
             order,
             records,
         })
+    }
+
+    /// Record columns are distinct (and not `t`); restart times are finite and > 0.
+    fn check_records_and_restarts(&self) -> Result<()> {
+        for (i, r) in self.record.iter().enumerate() {
+            if r.column.is_empty() || r.column == "t" {
+                return Err(Error::param(
+                    "record",
+                    format!("column name `{}` is empty or the time column", r.column),
+                ));
+            }
+            if self.record[..i].iter().any(|q| q.column == r.column) {
+                return Err(Error::param(
+                    "record",
+                    format!("column `{}` appears twice", r.column),
+                ));
+            }
+        }
+        if let Some(t) = self
+            .restart_times
+            .iter()
+            .find(|t| !(t.is_finite() && **t > 0.0))
+        {
+            return Err(Error::param(
+                "restart_times",
+                format!("must be finite times > 0, got {t}"),
+            ));
+        }
+        if self.sweeps == Some(0) {
+            return Err(Error::param("sweeps", "must be at least 1, got 0"));
+        }
+        Ok(())
     }
 
     /// Opens, instantiates and initializes every component at t0 (stop time `t_end`).
