@@ -376,7 +376,12 @@ fn preflight<P: OdeProblem>(
 ) -> Result<()> {
     match opts.method {
         Method::Rk4 => rk4::check_stable(sys, grid, opts.substeps, &vec![0.0; sys.dim()]),
-        Method::Newmark => check_newmark_stable(sys, grid, opts),
+        Method::Newmark => {
+            if opts.bridge == BridgeKind::Modal {
+                warnings.extend(dense_cost_warning(sys.dim() / 2, grid.n * opts.substeps));
+            }
+            check_newmark_stable(sys, grid, opts)
+        }
         Method::Rk45 => check_stiff(sys, grid, opts, sc, &mut |w| warnings.push(w.into())),
     }
 }
@@ -539,8 +544,8 @@ fn mode_resolution(sc: &Scenario, opts: &SimOptions, h: f64) -> Option<String> {
         )
     };
     Some(format!(
-        "step dt/substeps = {h:.3e} s resolves {which}: mode {top} ({:.4} Hz) gets {:.2} steps per period (>= {MIN_STEPS_PER_PERIOD} keep its period error near 3 %); use steps <= {:.3e} s or fewer modes",
-        w / (2.0 * std::f64::consts::PI),
+        "step dt/substeps = {h:.3e} s resolves {which}: mode {top} ({} Hz) gets {:.2} steps per period (>= {MIN_STEPS_PER_PERIOD} keep its period error near 3 %); use steps <= {:.3e} s or fewer modes",
+        crate::cosim::short(w / (2.0 * std::f64::consts::PI)),
         per_period(w),
         2.0 * std::f64::consts::PI / (w * MIN_STEPS_PER_PERIOD)
     ))
@@ -657,6 +662,21 @@ fn dopri5_options(opts: &SimOptions) -> dopri5::Options {
         atol: opts.atol,
         ..Default::default()
     }
+}
+
+/// Seconds per step and per DOF² of Newmark on the dense modal system (assembly, matrix-vector
+/// products and GMRES with a frozen LU; measured 4–7e-8 s at 1001 DOFs on a 2-core VM).
+const DENSE_SECONDS_PER_DOF2: f64 = 5e-8;
+
+/// A warning with an estimate when Newmark on the dense modal system will take more than 10 s.
+fn dense_cost_warning(dofs: usize, steps: usize) -> Option<String> {
+    let seconds = DENSE_SECONDS_PER_DOF2 * (dofs * dofs) as f64 * steps as f64;
+    (seconds > 10.0).then(|| {
+        format!(
+            "newmark on the modal bridge works on dense {dofs}×{dofs} matrices (O(N²) per step): about {:.0} s for {steps} steps; fewer modes (those the load excites) or vbi cosim (exact modal steps) are faster",
+            seconds
+        )
+    })
 }
 
 /// Refuses a conditionally stable Newmark-β (β < γ/2) above its limit ω h ≤ 1/√(γ/2 − β).

@@ -103,12 +103,24 @@ pub fn spectral_radius<P: OdeProblem + ?Sized>(p: &P, t: f64, y: &[f64]) -> f64 
     (log_sum / AVERAGED as f64).exp()
 }
 
-/// [`spectral_radius`] in the middle of every segment between breakpoints over the grid (the
-/// Jacobian changes where the right-hand side jumps), the largest of them.
+/// [`spectral_radius`] in the middle of the segments between breakpoints over the grid (the
+/// Jacobian changes where the right-hand side jumps), the largest of them; at most 8 segments,
+/// evenly spread, first and last included.
 pub fn spectral_radius_over<P: OdeProblem + ?Sized>(p: &P, grid: &Grid, y: &[f64]) -> f64 {
-    segments(grid.t0, grid.t_end(), &p.breakpoints())
+    const SAMPLES: usize = 8;
+    let segs = segments(grid.t0, grid.t_end(), &p.breakpoints());
+    let n = segs.len();
+    let picks: Vec<usize> = if n <= SAMPLES {
+        (0..n).collect()
+    } else {
+        (0..SAMPLES).map(|k| k * (n - 1) / (SAMPLES - 1)).collect()
+    };
+    picks
         .iter()
-        .map(|s| spectral_radius(p, s.clamp(0.5 * (s.a + s.b)), y))
+        .map(|&i| {
+            let s = &segs[i];
+            spectral_radius(p, s.clamp(0.5 * (s.a + s.b)), y)
+        })
         .fold(0.0, f64::max)
 }
 
