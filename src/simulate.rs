@@ -20,15 +20,17 @@ use crate::solvers::{dopri5, newmark, rk4, Grid, OdeProblem};
 pub const MAX_GRID_POINTS: usize = 50_000_000;
 /// Most internal steps of a fixed-step run (RK4, Newmark): about a minute for one mode.
 pub const MAX_STEPS: f64 = 2e8;
-/// Most bytes of recorded rows kept in memory.
-pub const MAX_RECORD_BYTES: f64 = 2e9;
+/// Most bytes of recorded rows kept in memory (Newmark at dt = 1e-7 s recorded every step was
+/// 2.9 GB; with `output_interval` 1 ms it is 4 MB).
+pub const MAX_RECORD_BYTES: f64 = 1e9;
 /// Steps per period of the highest mode below which a fixed-step run warns (Newmark's period
 /// error (ωh)²/12 is 3 % at 10 steps).
 pub const MIN_STEPS_PER_PERIOD: f64 = 10.0;
 /// Steps over the crossing below which a run warns.
 pub const MIN_STEPS_PER_CROSSING: f64 = 20.0;
-/// RK45 steps (stability-limited lower bound) above which a run warns up front.
-pub const WARN_RK45_STEPS: f64 = 1e6;
+/// RK45 work (stability-limited lower bound of the steps × state size) above which a run warns
+/// up front (the FE bridge of 60 elements: 4e5 steps × 244, about a minute).
+pub const WARN_RK45_WORK: f64 = 5e7;
 
 /// Monolithic integration method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -589,8 +591,8 @@ fn check_stiff<P: OdeProblem>(
             format!("{what}, over the budget of {budget:.0e}; {better}"),
         ));
     }
-    if least > WARN_RK45_STEPS {
-        warn(&format!("{what} (minutes); {better}"));
+    if least * sys.dim() as f64 > WARN_RK45_WORK {
+        warn(&format!("{what} (this takes a while); {better}"));
     }
     Ok(())
 }

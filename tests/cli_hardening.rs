@@ -55,6 +55,11 @@ fn step_counts_from_the_user_are_bounded_before_the_run() {
     );
     simulate(&["--t-end", "1e12"], &["--t-end", "at most"]);
     simulate(&["--dt", "1e-9"], &["--dt", "at most"]);
+    // Recording every one of 2.7e7 Newmark steps took 2.9 GB: refused, pointing to the interval.
+    simulate(
+        &["--method", "newmark", "--dt", "1e-7"],
+        &["--dt", "GB", "output-interval"],
+    );
     // rk45 on 1000 stiff modes: refused at once, naming the better method.
     simulate(&["--modes", "1000"], &["--method", "stiff", "newmark"]);
 }
