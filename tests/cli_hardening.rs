@@ -233,3 +233,29 @@ fn scenarios_that_load_nothing_or_do_not_parse_are_refused_naming_the_field() {
         stdout(&o)
     );
 }
+
+#[test]
+fn a_long_legitimate_run_says_so_before_its_first_step() {
+    // Newmark on 1000 modes: 7.5 minutes without a word before; now about a minute, announced with
+    // an estimate before the first step. The test reads the warning and stops the run.
+    use std::io::{BufRead, BufReader};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vbi"))
+        .args(["simulate", "--method", "newmark", "--modes", "1000"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let lines: Vec<String> = BufReader::new(child.stderr.take().unwrap())
+        .lines()
+        .take(2)
+        .map(|l| l.unwrap())
+        .collect();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = lines.join("\n");
+    assert!(text.contains("resolves modes 4-1000 poorly"), "{text}");
+    assert!(
+        text.contains("dense 1001×1001") && text.contains(" s for 1338 steps"),
+        "{text}"
+    );
+}
