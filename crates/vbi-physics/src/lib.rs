@@ -12,8 +12,11 @@
 //! [`FeCoupledSystem`] with a list of contacts ([`coupled::Contact`]: moving forces and sprung
 //! masses, contact j at x0 + v t − d_j), solved by `vbi-solvers`, which knows nothing of bridges;
 //! trains of axle loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force
-//! passages [`ExactPassage`] (peaks of deflection and acceleration for the sweeps). Every sub-step
-//! loop is bounded before it starts ([`sdof::bounded_substeps`]).
+//! passages [`ExactPassage`] (peaks of deflection and acceleration for the sweeps); the 10-DOF
+//! [`RailCarParams`] with its exact stepper [`RailCarStepper`] (Van Loan's matrix exponential,
+//! lift-off located inside a step) and trains of RailCars on either bridge [`RailCarSystem`]
+//! (on a [`Beam`]), integrated with lift-off and touch-down as events by [`switching`]. Every
+//! sub-step loop is bounded before it starts ([`sdof::bounded_substeps`]).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
@@ -30,7 +33,11 @@ pub mod modal_step;
 pub mod moving_force;
 pub mod passage;
 pub mod passage_ode;
+pub mod railcar;
+pub mod railcar_coupled;
+pub mod railcar_step;
 pub mod sdof;
+pub mod switching;
 pub mod train;
 pub mod vehicle;
 
@@ -44,5 +51,8 @@ pub use fe_modal::{FeModalStepper, FeModes};
 pub use modal_step::ModalStepper;
 pub use moving_force::{Motion, MovingForce};
 pub use passage::{ExactPassage, PassageOptions, PassagePeaks, PassageWork};
+pub use railcar::RailCarParams;
+pub use railcar_coupled::{Beam, RailCarSystem};
+pub use railcar_step::RailCarStepper;
 pub use train::{Axle, Train};
 pub use vehicle::{VehicleParams, VehicleStepper};
