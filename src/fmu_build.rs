@@ -115,6 +115,30 @@ contact.x = x0 + v t,   contact.vx = v</pre>\
             "<p>A constant force moving at constant speed:</p>\
              <pre>contact.F = P,   contact.x = x0 + v t,   contact.vx = v</pre>"
         }
+        ModelKind::RailCar => {
+            "<p>A two-level-suspension rail vehicle in the vertical plane (DESIGN.md &sect;1, 10 DOF): body \
+             bounce z_c and pitch &theta;_c, two bogies (i = 1 at s = +L_c, 2 at &minus;L_c) with bounce and pitch, \
+             four wheelsets k at s_k = +L_c+L_t, +L_c&minus;L_t, &minus;L_c+L_t, &minus;L_c&minus;L_t. Displacements \
+             downward from the static equilibrium on rigid track, pitch positive with the front down; stiffness \
+             and damping per bogie (k2, c2) and per wheelset (k1, c1, k_h), both sides together:</p>\
+             <pre>S_i = k2 (z_c + s_i &theta;_c &minus; z_bi) + c2 (d/dt of the same)\n\
+R_k = k1 (z_bi + r_k &theta;_bi &minus; z_wk) + c1 (d/dt of the same),   r_k = &plusmn;L_t\n\
+M_c z&#776;_c = &minus;&Sigma; S_i      J_c &theta;&#776;_c = &minus;&Sigma; s_i S_i\n\
+M_b z&#776;_bi = S_i &minus; &Sigma; R_k   J_b &theta;&#776;_bi = &minus;&Sigma; r_k R_k\n\
+M_w z&#776;_wk = R_k + P &minus; contact[k].F\n\
+contact[k].F = max(0, P + k_h (z_wk &minus; contact[k].w)),   P = g (M_c/4 + M_b/2 + M_w)\n\
+contact[k].x = x0 + v t &minus; (L_c + L_t &minus; s_k),   contact[k].vx = v</pre>\
+             <p>The contact is unilateral: where the force would be negative the wheelset has lifted off. Each \
+             step is exact: in each contact mode the car is linear and its inputs are polynomials over the step \
+             (the rail under wheelset k is contact[k].w + &#7823; &tau; + &#7823;&#776; &tau;&sup2;/2 with &#7823; the \
+             derivative of contact[k].w set by the importer, or else contact[k].v), so the state is propagated by \
+             the exponential of Van Loan's augmented matrix (cached per step length and mode). The gaps are checked \
+             every eighth of the car's shortest period (the wheelsets on their contact springs, about 168 Hz); a \
+             lift-off or touch-down is located inside the step to 1e-12 s, logged with its time (lift-offs as \
+             warnings, the first 20 of an instance) and counted in <code>lift_offs</code>; <code>lifted</code> is the \
+             number of wheelsets off the rail now. <code>fmi2GetRealOutputDerivatives</code> gives orders 1 and 2 of \
+             every output along the inputs' polynomials.</p>"
+        }
     }
 }
 

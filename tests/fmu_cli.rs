@@ -79,11 +79,12 @@ fn build_with_contacts_writes_a_k_contact_bridge_next_to_the_three_fmus() {
             "binaries/linux64/Vehicle.so"
         )
     );
-    // Without --contacts (K = 1) only the three.
+    // Without --contacts (K = 1) only the four of DESIGN.md §2 (RailCar.fmu included).
     let one = tempfile::tempdir().unwrap();
     let out = vbi(&["fmu", "build", "--out", one.path().to_str().unwrap()]);
     assert!(out.status.success());
-    assert_eq!(std::fs::read_dir(one.path()).unwrap().count(), 3);
+    assert_eq!(std::fs::read_dir(one.path()).unwrap().count(), 4);
+    assert!(one.path().join("RailCar.fmu").is_file());
 }
 
 #[test]
@@ -125,6 +126,7 @@ fn xml_needs_out_and_writes_the_checked_in_files() {
             "Bridge.xml",
             "Bridge4.xml",
             "MovingForce.xml",
+            "RailCar.xml",
             "Vehicle.xml"
         ]
     );

@@ -1,4 +1,4 @@
-//! `fmu_build::build_fmus` writes three deflate zips (no ZIP64) with the checked-in XML, the
+//! `fmu_build::build_fmus` writes the four deflate zips of DESIGN.md §2 (no ZIP64) with the checked-in XML, the
 //! cdylib under binaries/linux64/<id>.so and a documentation page listing every variable.
 
 use std::io::Read;
@@ -7,10 +7,11 @@ use vbi_cosim::fmi2::ModelKind;
 use vbi_cosim::fmu_build::{build_fmus, find_cdylib};
 
 #[test]
-fn build_fmus_writes_three_complete_fmus() {
+fn build_fmus_writes_four_complete_fmus() {
     let dir = tempfile::tempdir().unwrap();
     let paths = build_fmus(dir.path()).expect("FMUs build");
-    assert_eq!(paths.len(), 3);
+    assert_eq!(paths.len(), ModelKind::ALL.len());
+    assert_eq!(paths.len(), 4);
     let so = std::fs::read(find_cdylib().unwrap()).unwrap();
     for (k, p) in ModelKind::ALL.iter().zip(&paths) {
         let id = k.identifier();

@@ -227,6 +227,30 @@ pub struct Ctx<'a> {
     pub params: Params<'a>,
 }
 
+/// A message a model sends about a step (a loss of contact): logged by the instance through the
+/// importer's logger after the step, as a warning (`logStatusWarning`, on by default) or an
+/// event (`logEvents`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LogLine {
+    pub warning: bool,
+    pub text: String,
+}
+
+impl LogLine {
+    pub fn warning(text: String) -> Self {
+        LogLine {
+            warning: true,
+            text,
+        }
+    }
+    pub fn event(text: String) -> Self {
+        LogLine {
+            warning: false,
+            text,
+        }
+    }
+}
+
 /// The physics glue of one FMU model: build the physics from the parameters, step it, compute
 /// the outputs. Everything FMI (value references, causality, states, caching) is
 /// [`TableModel`]'s.
@@ -254,6 +278,8 @@ pub trait Glue: Sized + Send {
             i.advance(h);
         }
     }
+    /// Moves the messages about the last step into `out` (none by default).
+    fn drain_log(&mut self, _out: &mut Vec<LogLine>) {}
     /// Appends the physical state to `out`.
     fn state(&self, out: &mut Vec<f64>);
     /// Restores a state written by [`Glue::state`] of the same physics.
@@ -615,6 +641,10 @@ impl<G: Glue> Model for TableModel<G> {
 
     fn ready(&self) -> Result<()> {
         self.check_conflict()
+    }
+
+    fn drain_log(&mut self, out: &mut Vec<LogLine>) {
+        self.glue.drain_log(out)
     }
 
     /// `[t, Real parameters…, inputs (packed)…, state…]` and the Integer parameters.

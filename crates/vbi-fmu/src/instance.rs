@@ -10,6 +10,7 @@ use crate::fmustate::{self, Snapshot};
 use crate::handles::StateTable;
 use crate::model::{Model, ModelSnapshot};
 use crate::moving_force::MovingForceFmu;
+use crate::railcar::RailCarFmu;
 use crate::state_machine::{Func, State};
 use crate::types::{fmi2CoSimulation, fmi2FMUstate, fmi2Status, fmi2Type, Logger};
 use crate::variables::{Causality, Table, VarType, Variability, Variable, VrIndex};
@@ -22,6 +23,8 @@ pub const BRIDGE_GUID: &str = "{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e9b21}";
 pub const VEHICLE_GUID: &str = "{3d9a7b15-6e2c-4f80-b4a7-1c8e2f6d0a93}";
 /// GUID of the MovingForce FMU.
 pub const MOVING_FORCE_GUID: &str = "{a71f5c2e-9d34-4b6a-8e05-7b2c9f1d4e68}";
+/// GUID of the RailCar FMU.
+pub const RAILCAR_GUID: &str = "{5b2e9c4d-7a13-4f6e-8d20-c9e1a3f7b5d4}";
 
 /// The number of contacts of a Bridge, 1..=[`crate::bridge::MAX_CONTACTS`] (checked).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -40,20 +43,22 @@ impl Contacts {
 }
 
 /// The models served by the one library: the Bridge (with K contacts), the Vehicle, the
-/// MovingForce.
+/// MovingForce, the RailCar.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ModelKind {
     Bridge(Contacts),
     Vehicle,
     MovingForce,
+    RailCar,
 }
 
 impl ModelKind {
-    /// The three FMUs of DESIGN.md §2 (the one-contact Bridge).
-    pub const ALL: [ModelKind; 3] = [
+    /// The FMUs of DESIGN.md §2 (the one-contact Bridge).
+    pub const ALL: [ModelKind; 4] = [
         ModelKind::Bridge(Contacts::ONE),
         ModelKind::Vehicle,
         ModelKind::MovingForce,
+        ModelKind::RailCar,
     ];
     /// The one-contact Bridge.
     pub const BRIDGE: ModelKind = ModelKind::Bridge(Contacts::ONE);
@@ -64,6 +69,7 @@ impl ModelKind {
             ModelKind::Bridge(_) => "Bridge",
             ModelKind::Vehicle => "Vehicle",
             ModelKind::MovingForce => "MovingForce",
+            ModelKind::RailCar => "RailCar",
         }
     }
     /// The .fmu / .xml file stem: the identifier, `Bridge4` for a Bridge of 4 contacts.
@@ -78,6 +84,7 @@ impl ModelKind {
             ModelKind::Bridge(c) => bridge_guid(c.get()),
             ModelKind::Vehicle => VEHICLE_GUID,
             ModelKind::MovingForce => MOVING_FORCE_GUID,
+            ModelKind::RailCar => RAILCAR_GUID,
         }
     }
     pub fn from_guid(guid: &str) -> Option<ModelKind> {
@@ -99,6 +106,7 @@ impl ModelKind {
             }
             ModelKind::Vehicle => Table(crate::vehicle::VARIABLES),
             ModelKind::MovingForce => Table(crate::moving_force::VARIABLES),
+            ModelKind::RailCar => Table(&crate::railcar::VARIABLES),
         }
     }
     pub fn new_model(self) -> AnyModel {
@@ -108,6 +116,7 @@ impl ModelKind {
             ),
             ModelKind::Vehicle => AnyModel::Vehicle(VehicleFmu::new()),
             ModelKind::MovingForce => AnyModel::MovingForce(MovingForceFmu::new()),
+            ModelKind::RailCar => AnyModel::RailCar(RailCarFmu::new()),
         }
     }
 }
@@ -160,6 +169,7 @@ pub enum AnyModel {
     Bridge(BridgeFmu),
     Vehicle(VehicleFmu),
     MovingForce(MovingForceFmu),
+    RailCar(RailCarFmu),
 }
 
 /// `$e` with `$m` bound to the model inside `$self`.
@@ -169,6 +179,7 @@ macro_rules! each {
             AnyModel::Bridge($m) => $e,
             AnyModel::Vehicle($m) => $e,
             AnyModel::MovingForce($m) => $e,
+            AnyModel::RailCar($m) => $e,
         }
     };
 }
@@ -244,6 +255,9 @@ impl Model for AnyModel {
     }
     fn ready(&self) -> Result<()> {
         each!(self, m => m.ready())
+    }
+    fn drain_log(&mut self, out: &mut Vec<crate::adapter::LogLine>) {
+        each!(self, m => m.drain_log(out))
     }
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         each!(self, m => m.nonfinite_output())
@@ -885,9 +899,24 @@ impl Instance {
             return Err(e);
         }
         self.model.set_time(t + h);
+        self.log_model_messages();
         // The model has checked its state; the outputs are checked where they are read
         // (`get_real`), so a step does not evaluate them all once more.
         Ok(())
+    }
+
+    /// Logs what the model reported about the step (a loss of contact), if anything.
+    #[inline]
+    fn log_model_messages(&mut self) {
+        let mut lines = Vec::new();
+        self.model.drain_log(&mut lines);
+        for l in lines {
+            if l.warning {
+                self.log(fmi2Status::fmi2Warning, "logStatusWarning", &l.text);
+            } else {
+                self.event(&l.text);
+            }
+        }
     }
 
     fn snapshot(&self) -> Snapshot {

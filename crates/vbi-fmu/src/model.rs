@@ -196,6 +196,8 @@ pub trait Model: Send {
     fn ready(&self) -> Result<()> {
         Ok(())
     }
+    /// Moves the model's messages about the last step into `out` (none by default).
+    fn drain_log(&mut self, _out: &mut Vec<crate::adapter::LogLine>) {}
     /// The first Real output that is not finite, with its value (None when all are finite).
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         first_nonfinite_output(self)

@@ -12,6 +12,8 @@ use vbi_core::{Error, Result};
 const UNITS: &[(&str, i32, i32, i32)] = &[
     ("kg", 1, 0, 0),
     ("kg/m", 1, -1, 0),
+    ("kg.m2", 1, 2, 0),
+    ("rad", 0, 0, 0),
     ("m", 0, 1, 0),
     ("m/s", 0, 1, -1),
     ("m/s2", 0, 1, -2),
@@ -53,6 +55,9 @@ pub fn model_summary(kind: ModelKind) -> &'static str {
             "Sprung-mass vehicle (seed Fig. 1) moving at constant speed over a deflecting track, exact body step"
         }
         ModelKind::MovingForce => "Constant force P moving at constant speed v",
+        ModelKind::RailCar => {
+            "10-DOF rail vehicle (body, two bogies, four wheelsets; primary, secondary and unilateral Hertz contact springs) on four moving contacts, exact step with lift-off located"
+        }
     }
 }
 

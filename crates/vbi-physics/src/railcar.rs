@@ -78,27 +78,29 @@ pub struct RailCarParams {
 }
 
 impl Default for RailCarParams {
-    /// DESIGN.md §1: a passenger coach (Hindawi Shock and Vibration 2019, "Formulation of a
-    /// linearized model for vehicle–track interactions", Table 1, per-side values doubled).
     fn default() -> Self {
-        RailCarParams {
-            m_c: 34_500.0,
-            j_c: 1.5604e6,
-            m_b: 3500.0,
-            j_b: 1722.0,
-            m_w: 2200.0,
-            k1: 2.346e6,
-            c1: 3.92e4,
-            k2: 1.22e6,
-            c2: 1.96e4,
-            l_c: 8.75,
-            l_t: 1.25,
-            k_h: 2.29e9,
-        }
+        RailCarParams::DEFAULT
     }
 }
 
 impl RailCarParams {
+    /// DESIGN.md §1: a passenger coach (Hindawi Shock and Vibration 2019, "Formulation of a
+    /// linearized model for vehicle–track interactions", Table 1, per-side values doubled).
+    pub const DEFAULT: RailCarParams = RailCarParams {
+        m_c: 34_500.0,
+        j_c: 1.5604e6,
+        m_b: 3500.0,
+        j_b: 1722.0,
+        m_w: 2200.0,
+        k1: 2.346e6,
+        c1: 3.92e4,
+        k2: 1.22e6,
+        c2: 1.96e4,
+        l_c: 8.75,
+        l_t: 1.25,
+        k_h: 2.29e9,
+    };
+
     /// Rejects non-physical values, naming the field (`railcar.M_c`, `railcar.L_t`, …).
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let f = |n: &str| format!("{prefix}{n}");
