@@ -27,6 +27,8 @@ pub struct CosimResult {
     pub steps: usize,
     /// Wall time of the stepping loop alone (s).
     pub loop_seconds: f64,
+    /// The FMUs' warnings (`[instance] message`, a loss of wheel–rail contact), in order.
+    pub warnings: Vec<String>,
 }
 
 impl CosimResult {
@@ -51,7 +53,7 @@ impl CosimResult {
             .collect();
         Some(TimeSeries {
             rows,
-            modal: Vec::new(),
+            ..Default::default()
         })
     }
 
@@ -125,8 +127,15 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
     let loop_seconds = t0.elapsed().as_secs_f64();
     let steps = m.n_steps();
     let rows = m.rows().to_vec();
+    let mut warnings = Vec::new();
     for s in m.slaves_mut() {
         s.terminate()?;
+        warnings.extend(
+            s.log_records()
+                .into_iter()
+                .filter(|r| r.category == "logStatusWarning")
+                .map(|r| format!("[{}] {}", r.instance, r.message)),
+        );
     }
     Ok(CosimResult {
         grid,
@@ -134,6 +143,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         rows,
         steps,
         loop_seconds,
+        warnings,
     })
 }
 
@@ -358,13 +368,16 @@ pub fn builtin_system(
     vehicle_fmu: Option<&Path>,
     t_end: f64,
 ) -> Result<(SystemSpec, Vec<String>)> {
-    if vehicle_fmu.is_some() && kind == VehicleKind::Force {
+    if vehicle_fmu.is_some() && kind != VehicleKind::Oscillator {
         return Err(Error::param(
             "--vehicle-fmu",
             "needs --vehicle oscillator (it replaces Vehicle.fmu)",
         ));
     }
     let dir = fmu_dir(fmu_dir_arg)?;
+    if kind == VehicleKind::RailCar {
+        ensure_bridge(&dir, 4 * sc.cars, fmu_dir_arg.is_some())?;
+    }
     let mut spec = crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu);
     spec.restart_times.retain(|&t| t > 0.0 && t < t_end);
     let mut notes = Vec::new();
@@ -449,7 +462,7 @@ impl ReferenceCase {
             kind,
             bridge,
             w_column: "w_mid".into(),
-            u_column: (kind == VehicleKind::Oscillator).then(|| "u".into()),
+            u_column: (kind != VehicleKind::Force).then(|| "u".into()),
         }
     }
 }
@@ -459,16 +472,19 @@ impl ReferenceCase {
 /// there is none. Parameters not given are the FMUs' defaults, the seed's case.
 pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, String> {
     use crate::fmi2::{BRIDGE_GUID, MOVING_FORCE_GUID, VEHICLE_GUID};
+    let mut guids = Vec::new();
+    for c in &spec.components {
+        let fmu = crate::importer::Fmu::open(&c.fmu).map_err(|e| e.to_string())?;
+        guids.push(fmu.description().guid.clone());
+    }
+    if guids.iter().any(|g| g == crate::fmi2::RAILCAR_GUID) {
+        return crate::railcar_case::reference_case(spec, &guids);
+    }
     if spec.components.len() != 2 {
         return Err(format!(
             "it has {} components, not a Bridge and a vehicle",
             spec.components.len()
         ));
-    }
-    let mut guids = Vec::new();
-    for c in &spec.components {
-        let fmu = crate::importer::Fmu::open(&c.fmu).map_err(|e| e.to_string())?;
-        guids.push(fmu.description().guid.clone());
     }
     let b = guids
         .iter()
@@ -508,37 +524,7 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
         return Err("its connections are not the Bridge-vehicle coupling of the contract".into());
     }
     let mut sc = Scenario::default();
-    let mut bridge = BridgeKind::Modal;
-    for (k, &x) in spec.components[b]
-        .parameters
-        .iter()
-        .chain(&spec.components[b].optional_parameters)
-    {
-        let p = &mut sc.bridge;
-        match k.as_str() {
-            "L" => p.length = x,
-            "E" => p.youngs_modulus = x,
-            "I" => p.second_moment = x,
-            "m" => p.mass_per_length = x,
-            "c" => p.damping = x,
-            "zeta" if x > 0.0 => p.zeta = Some(x),
-            "f1" if x > 0.0 => p.f1 = Some(x),
-            "zeta" | "f1" => {}
-            "n_modes" => p.n_modes = x as usize,
-            "n_elements" if x >= 2.0 => {
-                bridge = BridgeKind::Fe(crate::physics::FeOptions {
-                    elements: x as usize,
-                    ..Default::default()
-                })
-            }
-            "n_elements" => {}
-            other => {
-                return Err(format!(
-                    "the Bridge parameter `{other}` has no monolithic counterpart"
-                ))
-            }
-        }
-    }
+    let bridge = bridge_case(&mut sc, &spec.components[b])?;
     for (k, &x) in spec.components[v]
         .parameters
         .iter()
@@ -571,7 +557,7 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
     let w_column = col(format!("{bn}.midspan.w")).ok_or("it records no midspan.w of the Bridge")?;
     let u_column = match kind {
         VehicleKind::Oscillator => col(format!("{vn}.u")),
-        VehicleKind::Force => None,
+        VehicleKind::Force | VehicleKind::RailCar => None,
     };
     Ok(ReferenceCase {
         scenario: sc,
@@ -582,7 +568,43 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
     })
 }
 
-/// The FMU folder: `dir` if given (must hold the three FMUs), else a cache next to the cdylib,
+/// Sets the bridge of `sc` from the parameters of a vbi-cosim Bridge component; returns the
+/// bridge model (FE when `n_elements` >= 2), or which parameter has no monolithic counterpart.
+pub fn bridge_case(
+    sc: &mut Scenario,
+    c: &crate::master::system::ComponentSpec,
+) -> std::result::Result<BridgeKind, String> {
+    let mut bridge = BridgeKind::Modal;
+    for (k, &x) in c.parameters.iter().chain(&c.optional_parameters) {
+        let p = &mut sc.bridge;
+        match k.as_str() {
+            "L" => p.length = x,
+            "E" => p.youngs_modulus = x,
+            "I" => p.second_moment = x,
+            "m" => p.mass_per_length = x,
+            "c" => p.damping = x,
+            "zeta" if x > 0.0 => p.zeta = Some(x),
+            "f1" if x > 0.0 => p.f1 = Some(x),
+            "zeta" | "f1" => {}
+            "n_modes" => p.n_modes = x as usize,
+            "n_elements" if x >= 2.0 => {
+                bridge = BridgeKind::Fe(crate::physics::FeOptions {
+                    elements: x as usize,
+                    ..Default::default()
+                })
+            }
+            "n_elements" => {}
+            other => {
+                return Err(format!(
+                    "the Bridge parameter `{other}` has no monolithic counterpart"
+                ))
+            }
+        }
+    }
+    Ok(bridge)
+}
+
+/// The FMU folder: `dir` if given (must hold the FMUs), else a cache next to the cdylib,
 /// rebuilt with [`crate::fmu_build::build_fmus`] when older than the library.
 pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
     if let Some(d) = dir {
@@ -591,14 +613,19 @@ pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
     let so = crate::fmu_build::find_cdylib()?;
     let cache = so.parent().unwrap_or(Path::new(".")).join("vbi-fmu-cache");
     let so_time = std::fs::metadata(&so).and_then(|m| m.modified()).ok();
-    let fresh = ["Bridge.fmu", "Vehicle.fmu", "MovingForce.fmu"]
-        .iter()
-        .all(|f| {
-            let t = std::fs::metadata(cache.join(f))
-                .and_then(|m| m.modified())
-                .ok();
-            matches!((t, so_time), (Some(a), Some(b)) if a >= b)
-        });
+    let fresh = [
+        "Bridge.fmu",
+        "Vehicle.fmu",
+        "MovingForce.fmu",
+        "RailCar.fmu",
+    ]
+    .iter()
+    .all(|f| {
+        let t = std::fs::metadata(cache.join(f))
+            .and_then(|m| m.modified())
+            .ok();
+        matches!((t, so_time), (Some(a), Some(b)) if a >= b)
+    });
     if !fresh {
         // Build next to the cache and move the files in, so that a concurrent run never sees a
         // half-written FMU.
@@ -614,4 +641,69 @@ pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
         let _ = std::fs::remove_dir_all(&tmp);
     }
     Ok(cache)
+}
+
+/// Makes sure `dir` holds the Bridge with `contacts` contacts (`Bridge<K>.fmu`): in the cache
+/// (`user` false) it is written when missing or older than the library; in a folder the user
+/// named, a missing one is an error that says how to write it.
+pub fn ensure_bridge(dir: &Path, contacts: usize, user: bool) -> Result<PathBuf> {
+    use crate::fmi2::{instance::Contacts, ModelKind};
+    let c = Contacts::new(contacts).map_err(|_| {
+        Error::param(
+            "--cars",
+            format!(
+                "needs a Bridge with 4 contacts per car, at most {} contacts: {contacts} is too many (at most 16 cars in a co-simulation)",
+                crate::fmi2::bridge::MAX_CONTACTS
+            ),
+        )
+    })?;
+    let kind = ModelKind::Bridge(c);
+    let path = dir.join(format!("{}.fmu", kind.file_stem()));
+    if user {
+        if !path.is_file() {
+            return Err(Error::param(
+                "--fmu-dir",
+                format!(
+                    "{} has no {}: write it with `vbi fmu build --contacts {contacts} --out {}`",
+                    dir.display(),
+                    path.file_name().unwrap_or_default().to_string_lossy(),
+                    dir.display()
+                ),
+            ));
+        }
+        return Ok(path);
+    }
+    let so = crate::fmu_build::find_cdylib()?;
+    let time = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if matches!((time(&path), time(&so)), (Some(a), Some(b)) if a >= b) {
+        return Ok(path);
+    }
+    // Written next to the cache and moved in, so that a concurrent run never sees half a file.
+    let tmp = dir.with_file_name(format!(
+        "vbi-fmu-cache.tmp-{}-{contacts}",
+        std::process::id()
+    ));
+    let built = crate::fmu_build::build_fmus_of(&[kind], &tmp)?;
+    for p in built {
+        std::fs::rename(&p, &path)
+            .map_err(|e| Error::io(format!("cannot move {} into the cache", p.display()), e))?;
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(path)
+}
+
+/// Lift-offs a co-simulation of RailCars recorded (the last value of every `lift_offs` column,
+/// summed) and the first grid time at which one had happened, if any.
+pub fn recorded_lift_offs(res: &CosimResult) -> (usize, Option<f64>) {
+    let mut total = 0.0;
+    let mut first: Option<f64> = None;
+    for name in res.columns.iter().filter(|c| c.ends_with("lift_offs")) {
+        let v = res.column(name).unwrap_or_default();
+        total += v.last().copied().unwrap_or(0.0);
+        if let Some(i) = v.iter().position(|x| *x > 0.0) {
+            let t = res.grid.t(i);
+            first = Some(first.map_or(t, |f: f64| f.min(t)));
+        }
+    }
+    (total as usize, first)
 }

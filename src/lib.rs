@@ -23,6 +23,7 @@ pub mod demo;
 pub mod en1991;
 pub mod fmu_build;
 pub mod plot;
+pub mod railcar_case;
 pub mod scenario;
 pub mod simulate;
 pub mod study;

@@ -5,10 +5,12 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_non_negative, check_positive, Error, Result};
+use crate::physics::railcar_coupled::check_train;
 use crate::physics::{
-    BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, LoadModel, ModalBridge,
-    Motion, VehicleParams,
+    Beam, BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, LoadModel, ModalBridge,
+    Motion, RailCarParams, RailCarSystem, VehicleParams,
 };
+use crate::simulate::{BridgeKind, VehicleKind};
 
 /// A bridge gives its damping as `c` or `zeta` and its stiffness as `E`, `I` or `f1`, not both.
 fn check_exclusive_bridge_fields(bridge: &serde_json::Value) -> Result<()> {
@@ -39,6 +41,8 @@ pub const SEED_SPEEDS_KMH: [f64; 3] = [5.0, 60.0, 160.0];
 ///   "g": 9.81, "speed_kmh": 160, "x0": 0, "P": null }
 /// ```
 /// Every field is optional (missing ones take the seed's values); unknown fields are errors.
+/// `--vehicle railcar` reads `"railcar": {"M_c": …, "L_t": …}` (DESIGN.md's coach by default),
+/// `"cars"` (1) and `"car_length"` (25 m between the front wheelsets of consecutive cars).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
@@ -55,7 +59,21 @@ pub struct Scenario {
     /// Amplitude of the moving force (N); default M g.
     #[serde(rename = "P")]
     pub force: Option<f64>,
+    /// The RailCar of `--vehicle railcar` (DESIGN.md §1).
+    pub railcar: RailCarParams,
+    /// Cars of a RailCar train (`--cars`).
+    pub cars: usize,
+    /// Distance between the front wheelsets of two consecutive cars (m; `--car-length`).
+    pub car_length: f64,
+    /// Distance from the first contact to the last one (m): 0 for one contact, the train's
+    /// length for RailCars. Follows the vehicle model ([`Scenario::for_kind`]), not the file.
+    #[serde(skip)]
+    pub contact_extent: f64,
 }
+
+/// Default distance between the front wheelsets of two consecutive RailCars (m): DESIGN's coach
+/// has 20 m between its outer wheelsets and 2.5 m of overhang at each end.
+pub const DEFAULT_CAR_LENGTH: f64 = 25.0;
 
 impl Default for Scenario {
     /// The seed's case at 160 km/h, one mode.
@@ -68,6 +86,10 @@ impl Default for Scenario {
             speed_kmh: 160.0,
             x0: 0.0,
             force: None,
+            railcar: RailCarParams::default(),
+            cars: 1,
+            car_length: DEFAULT_CAR_LENGTH,
+            contact_extent: 0.0,
         }
     }
 }
@@ -137,6 +159,8 @@ impl Scenario {
         if let Some(p) = self.force {
             check_positive("P", p)?;
         }
+        self.railcar.validate("railcar.")?;
+        check_train(&self.railcar, self.cars, self.car_length)?;
         self.check_crossing()
     }
 
@@ -211,11 +235,40 @@ impl Scenario {
         self.force.unwrap_or(self.vehicle.mass * self.g)
     }
 
-    /// Time at which the contact leaves the span (None when it never moves).
+    /// Time at which the last contact leaves the span (None when it never moves).
     pub fn exit_time(&self) -> Option<f64> {
         self.motion()
-            .time_at(self.bridge.length)
+            .time_at(self.bridge.length + self.contact_extent)
             .filter(|t| *t > 0.0)
+    }
+
+    /// This case for the vehicle model `kind`: the extent of its contacts follows it (the
+    /// RailCar train's length for [`VehicleKind::RailCar`], else 0).
+    pub fn for_kind(mut self, kind: VehicleKind) -> Self {
+        self.contact_extent = match kind {
+            VehicleKind::RailCar => {
+                (self.cars.max(1) - 1) as f64 * self.car_length + self.railcar.wheelbase()
+            }
+            _ => 0.0,
+        };
+        self
+    }
+
+    /// The monolithic system of this case's RailCar train on `bridge` (modal: `n_modes` modes).
+    pub fn railcar_system(&self, bridge: &BridgeKind) -> Result<RailCarSystem> {
+        self.validate()?;
+        let beam = match bridge {
+            BridgeKind::Modal => Beam::Modal(ModalBridge::new(self.bridge.clone())?),
+            BridgeKind::Fe(o) => Beam::Fe(FeBeam::new(&self.bridge, o)?),
+        };
+        RailCarSystem::new(
+            beam,
+            self.motion(),
+            self.railcar.clone(),
+            self.cars,
+            self.car_length,
+            self.g,
+        )
     }
 
     /// Default simulation end: exit time + 2 s of free vibration (20 s when standing still).
@@ -282,6 +335,35 @@ mod tests {
         // Standing inside the span, and starting before it, are fine.
         Scenario::from_json(r#"{"speed_kmh": 0, "x0": 15}"#).unwrap();
         Scenario::from_json(r#"{"x0": -20}"#).unwrap();
+    }
+
+    #[test]
+    fn a_railcar_train_reads_its_fields_and_its_length_follows_the_vehicle() {
+        let sc = Scenario::from_json(
+            r#"{"railcar": {"M_c": 40000, "L_t": 1.5}, "cars": 3, "car_length": 26.4}"#,
+        )
+        .unwrap();
+        assert_eq!((sc.railcar.m_c, sc.railcar.l_t, sc.cars), (40000.0, 1.5, 3));
+        assert_eq!(sc.railcar.k_h, RailCarParams::default().k_h);
+        // The last wheelset of the third car is 2 × 26.4 + 2 (8.75 + 1.5) m behind the first.
+        let rc = sc.clone().for_kind(VehicleKind::RailCar);
+        let v = sc.speed();
+        assert!((rc.exit_time().unwrap() - (30.0 + 52.8 + 20.5) / v).abs() < 1e-12);
+        assert_eq!(
+            sc.for_kind(VehicleKind::Oscillator).exit_time(),
+            Some(30.0 / v)
+        );
+        for (json, field) in [
+            (r#"{"railcar": {"M_w": -1}}"#, "railcar.M_w"),
+            (r#"{"railcar": {"L_t": 9}}"#, "railcar.L_t"),
+            (r#"{"railcar": {"L_c": 70}}"#, "railcar.L_c"),
+            (r#"{"cars": 0}"#, "cars"),
+            (r#"{"cars": 2, "car_length": 12}"#, "car_length"),
+            (r#"{"railcar": {"kh": 1}}"#, "kh"),
+        ] {
+            let e = Scenario::from_json(json).unwrap_err().to_string();
+            assert!(e.contains(field), "{json}: {e}");
+        }
     }
 
     #[test]

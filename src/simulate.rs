@@ -12,7 +12,8 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::physics::fe_beam::FeOptions;
-use crate::physics::{CoupledSystem, FeCoupledSystem, Outputs};
+use crate::physics::switching::{self, Monitor, SwitchEvent};
+use crate::physics::{CoupledSystem, FeCoupledSystem, Outputs, RailCarSystem};
 use crate::scenario::Scenario;
 use crate::solvers::{dopri5, newmark, rk4, Grid, OdeProblem};
 
@@ -60,6 +61,8 @@ pub enum VehicleKind {
     Oscillator,
     /// Moving concentrated force.
     Force,
+    /// The 10-DOF RailCar (DESIGN.md §1), a train of the scenario's `cars` of them.
+    RailCar,
 }
 
 impl VehicleKind {
@@ -67,6 +70,7 @@ impl VehicleKind {
         match self {
             VehicleKind::Oscillator => "oscillator",
             VehicleKind::Force => "force",
+            VehicleKind::RailCar => "railcar",
         }
     }
 }
@@ -190,6 +194,10 @@ pub struct TimeSeries {
     pub rows: Vec<Outputs>,
     /// Modal coordinates q_1..q_N of every row, row after row (empty for the FE bridge).
     pub modal: Vec<f64>,
+    /// Names of the model's further columns (the RailCar's body motion and wheel forces).
+    pub extra_names: Vec<String>,
+    /// Their values, `extra_names.len()` per row, row after row.
+    pub extra: Vec<f64>,
 }
 
 impl TimeSeries {
@@ -204,8 +212,20 @@ impl TimeSeries {
         self.modal.get(i * n..(i + 1) * n).unwrap_or(&[])
     }
 
-    /// Writes `t,w_mid,u,F,w_contact,x,a_mid,q1..qN` (no q columns for the FE bridge), every
-    /// number in its shortest form that reads back to the same f64.
+    /// The further columns of row `i`.
+    pub fn extra_row(&self, i: usize) -> &[f64] {
+        let n = self.extra_names.len();
+        self.extra.get(i * n..(i + 1) * n).unwrap_or(&[])
+    }
+
+    /// The values of the further column `name` (None if there is none).
+    pub fn extra_column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.extra_names.iter().position(|c| c == name)?;
+        Some((0..self.rows.len()).map(|i| self.extra_row(i)[k]).collect())
+    }
+
+    /// Writes `t,w_mid,u,F,w_contact,x,a_mid,q1..qN` (no q columns for the FE bridge), then the
+    /// further columns, every number in its shortest form that reads back to the same f64.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let f = std::fs::File::create(path)
             .map_err(|e| Error::io(format!("cannot create {}", path.display()), e))?;
@@ -214,6 +234,10 @@ impl TimeSeries {
         let mut line = String::from("t,w_mid,u,F,w_contact,x,a_mid");
         for i in 1..=self.n_modal() {
             line.push_str(&format!(",q{i}"));
+        }
+        for name in &self.extra_names {
+            line.push(',');
+            line.push_str(name);
         }
         writeln!(w, "{line}").map_err(io)?;
         let mut buf = ryu::Buffer::new();
@@ -224,7 +248,7 @@ impl TimeSeries {
                 line.push(',');
                 line.push_str(buf.format(v));
             }
-            for v in self.modal_row(i) {
+            for v in self.modal_row(i).iter().chain(self.extra_row(i)) {
                 line.push(',');
                 line.push_str(buf.format(*v));
             }
@@ -249,8 +273,16 @@ pub struct Summary {
     pub static_deflection: f64,
     /// peak_w_mid / static_deflection.
     pub amplification: f64,
-    /// Time the contact leaves the span (s), if it does within the run.
+    /// Time the (last) contact leaves the span (s), if it does within the run.
     pub t_exit: Option<f64>,
+    /// How the static deflection was computed (for the printed summary).
+    pub static_label: &'static str,
+    /// Losses of wheel–rail contact (lift-offs) in the run.
+    pub contact_losses: usize,
+    /// The first one: time (s) and contact (0-based, first wheelset of the train first).
+    pub first_contact_loss: Option<(f64, usize)>,
+    /// The contacts are unilateral (their losses are counted).
+    pub unilateral: bool,
 }
 
 /// A [`Summary`] taken one output at a time (every grid point of a run, recorded or not).
@@ -258,31 +290,51 @@ pub struct Summary {
 pub struct SummaryBuilder {
     s: Summary,
     length: f64,
+    /// Distance from the first contact to the last.
+    extent: f64,
     exit: Option<f64>,
     last_t: f64,
 }
 
 impl SummaryBuilder {
     pub fn new(sc: &Scenario, kind: VehicleKind) -> Self {
-        let static_force = match kind {
-            VehicleKind::Oscillator => sc.vehicle.mass * sc.g,
-            VehicleKind::Force => sc.force_amplitude(),
+        let (static_deflection, static_label) = match kind {
+            VehicleKind::Oscillator => (
+                sc.bridge.static_midspan(sc.vehicle.mass * sc.g),
+                "M g L^3/(48 E I)",
+            ),
+            VehicleKind::Force => (
+                sc.bridge.static_midspan(sc.force_amplitude()),
+                "P L^3/(48 E I)",
+            ),
+            VehicleKind::RailCar => (railcar_static(sc), "of the axle loads"),
         };
+        let sc = sc.clone().for_kind(kind);
         SummaryBuilder {
             s: Summary {
-                static_deflection: sc.bridge.static_midspan(static_force),
+                static_deflection,
+                static_label,
+                unilateral: kind == VehicleKind::RailCar,
                 peak_w_mid: f64::NEG_INFINITY,
                 ..Default::default()
             },
             length: sc.bridge.length,
+            extent: sc.contact_extent,
             exit: sc.exit_time(),
             last_t: f64::NEG_INFINITY,
         }
     }
 
+    /// Adds the contact losses of a run.
+    pub fn contact_events(&mut self, events: &[SwitchEvent]) {
+        let losses: Vec<&SwitchEvent> = events.iter().filter(|e| e.lift_off).collect();
+        self.s.contact_losses = losses.len();
+        self.s.first_contact_loss = losses.first().map(|e| (e.t, e.contact));
+    }
+
     pub fn push(&mut self, r: &Outputs) {
         let s = &mut self.s;
-        let on = self.length >= r.x && r.x >= 0.0;
+        let on = self.length >= r.x - self.extent && r.x >= 0.0;
         if on && r.w_mid > s.peak_w_mid {
             s.peak_w_mid = r.w_mid;
             s.t_peak = r.t;
@@ -346,10 +398,21 @@ pub fn simulate_with(
 ) -> Result<(TimeSeries, Summary)> {
     opts.check()?;
     sc.validate()?;
+    // The run's length and the summary's window follow the vehicle's contacts.
+    let sc = &sc.clone().for_kind(kind);
     let force = kind == VehicleKind::Force;
     let plan = Plan::new(sc, opts)?;
     let mut warnings = plan.warnings(sc, opts);
     let mut rec = Recorder::new(sc, kind, opts, &plan, &mut *hooks.progress);
+    if kind == VehicleKind::RailCar {
+        let mut sys = sc.railcar_system(&opts.bridge)?;
+        preflight(&sys, &plan.grid, opts, sc, &mut warnings)?;
+        warnings.extend(contact_resolution(&sys, opts, plan.grid.dt));
+        warnings.iter().for_each(|w| (hooks.warn)(w));
+        let events = integrate_railcar(&mut sys, &plan.grid, opts, &mut rec)?;
+        rec.summary.contact_events(&events);
+        return Ok(rec.finish());
+    }
     match &opts.bridge {
         BridgeKind::Modal => {
             let sys = sc.coupled_system(force)?;
@@ -553,6 +616,117 @@ fn mode_resolution(sc: &Scenario, opts: &SimOptions, h: f64) -> Option<String> {
     ))
 }
 
+/// Steps per period of the RailCar's contact mode (the wheelsets on their contact springs,
+/// about 168 Hz) below which a fixed-step run warns; the bridge's modes are checked by
+/// [`Plan::warnings`].
+fn contact_resolution(sys: &RailCarSystem, opts: &SimOptions, dt: f64) -> Option<String> {
+    if opts.method == Method::Rk45 {
+        return None;
+    }
+    let h = dt / opts.substeps as f64;
+    let w = sys.omega_contact();
+    let per_period = 2.0 * std::f64::consts::PI / (w * h);
+    (per_period < MIN_STEPS_PER_PERIOD).then(|| {
+        format!(
+            "step dt/substeps = {h:.3e} s resolves the RailCar's contact mode ({:.0} Hz, the wheelsets on k_h) with {per_period:.2} steps per period: the contact forces are poor (the bridge may still be fine); use steps <= {:.3e} s (--substeps {})",
+            w / (2.0 * std::f64::consts::PI),
+            2.0 * std::f64::consts::PI / (w * MIN_STEPS_PER_PERIOD),
+            (MIN_STEPS_PER_PERIOD * opts.substeps as f64 / per_period).ceil()
+        )
+    })
+}
+
+/// Names of the RailCar columns of a train of `cars`: body bounce and pitch, the four wheel
+/// forces of each car (`z_c`, `theta_c`, `F1` … `F4` for one car, `car2.z_c` … for several),
+/// and `lifted`, the wheelsets off the rail.
+pub fn railcar_columns(cars: usize) -> Vec<String> {
+    let mut names = Vec::new();
+    for c in 1..=cars {
+        let p = if cars == 1 {
+            String::new()
+        } else {
+            format!("car{c}.")
+        };
+        names.push(format!("{p}z_c"));
+        names.push(format!("{p}theta_c"));
+        for k in 1..=4 {
+            names.push(format!("{p}F{k}"));
+        }
+    }
+    names.push("lifted".into());
+    names
+}
+
+/// The static midspan deflection of the scenario's RailCar train (its axle loads, exact beam).
+fn railcar_static(sc: &Scenario) -> f64 {
+    let car = &sc.railcar;
+    let offsets: Vec<f64> = (0..sc.cars.max(1))
+        .flat_map(|c| car.wheel_offsets().map(|e| e + c as f64 * sc.car_length))
+        .collect();
+    crate::physics::railcar_coupled::static_midspan_peak(
+        &sc.bridge,
+        &offsets,
+        car.static_load(sc.g),
+    )
+}
+
+/// Integrates the RailCar train over `grid` into `rec` with lift-off and touch-down as events
+/// (gaps checked every step of RK4/Newmark, and for RK45 every eighth of the contact period);
+/// returns the events.
+fn integrate_railcar(
+    sys: &mut RailCarSystem,
+    grid: &Grid,
+    opts: &SimOptions,
+    rec: &mut Recorder,
+) -> Result<Vec<SwitchEvent>> {
+    let nd = sys.n_dof();
+    let nq = match opts.bridge {
+        BridgeKind::Modal => sys.n_beam(),
+        BridgeKind::Fe(_) => 0,
+    };
+    let per_interval = match opts.method {
+        Method::Rk45 => {
+            let h = 2.0 * std::f64::consts::PI / (8.0 * sys.omega_contact());
+            (grid.dt / h).ceil().max(1.0) as usize
+        }
+        _ => opts.substeps,
+    };
+    let monitor = Monitor {
+        per_interval,
+        ..Default::default()
+    };
+    let observer = sys.clone();
+    let cars = sys.cars();
+    let mut forces = vec![0.0; 4 * cars];
+    let mut extra = vec![0.0; 6 * cars + 1];
+    let mut obs = |t: f64, y: &[f64]| {
+        observer.contact_forces(t, y, &mut forces);
+        for c in 0..cars {
+            let o = observer.car_dof(c);
+            extra[6 * c] = y[o];
+            extra[6 * c + 1] = y[o + 1];
+            extra[6 * c + 2..6 * c + 6].copy_from_slice(&forces[4 * c..4 * c + 4]);
+        }
+        extra[6 * cars] = forces.iter().filter(|f| **f == 0.0).count() as f64;
+        rec.push_with(observer.outputs(t, y), &y[..nq], &extra)
+    };
+    let y0 = vec![0.0; 2 * nd];
+    match opts.method {
+        Method::Rk45 => {
+            let mut adv = switching::dopri5_advance(dopri5_options(opts));
+            switching::integrate(sys, &y0, grid, &monitor, &mut adv, &mut obs)
+        }
+        Method::Rk4 => {
+            let mut adv = switching::rk4_advance();
+            switching::integrate(sys, &y0, grid, &monitor, &mut adv, &mut obs)
+        }
+        Method::Newmark => {
+            let mut adv = switching::newmark_advance(opts.newmark);
+            switching::integrate(sys, &y0, grid, &monitor, &mut adv, &mut obs)
+        }
+    }
+}
+
 /// RK45 on stiff modes: refused when even its stability-limited step count exceeds the step
 /// budget, warned about up front when that count is large (minutes of work).
 fn check_stiff<P: OdeProblem>(
@@ -621,10 +795,16 @@ impl<'a> Recorder<'a> {
             BridgeKind::Modal => sc.bridge.n_modes,
             BridgeKind::Fe(_) => 0,
         };
+        let extra_names = match kind {
+            VehicleKind::RailCar => railcar_columns(sc.cars),
+            _ => Vec::new(),
+        };
         Recorder {
             ts: TimeSeries {
                 rows: Vec::with_capacity(plan.rows),
                 modal: Vec::with_capacity(plan.rows * nq),
+                extra: Vec::with_capacity(plan.rows * extra_names.len()),
+                extra_names,
             },
             summary: SummaryBuilder::new(sc, kind),
             stride: plan.stride,
@@ -637,10 +817,16 @@ impl<'a> Recorder<'a> {
 
     /// Grid point `self.i` with its outputs and modal coordinates (empty for FE).
     fn push(&mut self, o: Outputs, q: &[f64]) {
+        self.push_with(o, q, &[])
+    }
+
+    /// [`Recorder::push`] with the model's further columns.
+    fn push_with(&mut self, o: Outputs, q: &[f64], extra: &[f64]) {
         self.summary.push(&o);
         if self.i % self.stride == 0 || self.i == self.n {
             self.ts.rows.push(o);
             self.ts.modal.extend_from_slice(q);
+            self.ts.extra.extend_from_slice(extra);
         }
         if self.i % self.tick == 0 {
             if let Some(p) = self.progress.as_mut() {
@@ -797,6 +983,7 @@ fn bare_recorder(grid: &Grid, nq: usize) -> Recorder<'static> {
         ts: TimeSeries {
             rows: Vec::with_capacity(grid.n + 1),
             modal: Vec::with_capacity((grid.n + 1) * nq),
+            ..Default::default()
         },
         summary: SummaryBuilder::new(&Scenario::default(), VehicleKind::Force),
         stride: 1,

@@ -261,8 +261,22 @@ pub fn run(a: CosimArgs) -> Result<()> {
         res.loop_seconds * 1e6 / res.steps.max(1) as f64
     );
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
-        super::simulate::print_summary(&Summary::of(&ts, &c.scenario, c.kind));
+        let mut summary = Summary::of(&ts, &c.scenario, c.kind);
+        if c.kind == VehicleKind::RailCar {
+            let (n, first) = crate::cosim::recorded_lift_offs(&res);
+            summary.contact_losses = n;
+            summary.first_contact_loss = None;
+            super::simulate::print_summary(&summary);
+            if let Some(t) = first {
+                println!(
+                    "  wheel-rail contact                  : LOST {n} time(s), the first by t = {t:.4} s (the FMU warnings below have each time)"
+                );
+            }
+        } else {
+            super::simulate::print_summary(&summary);
+        }
     }
+    print_fmu_warnings(&res.warnings);
     if !a.no_compare {
         compare(&res, &setup, &grid)?;
     }
@@ -296,6 +310,17 @@ fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid
             short(grid.dt),
             opts.extrapolation
         ),
+    }
+}
+
+/// Prints the FMUs' warnings, the first few of them (a loss of contact is one).
+pub fn print_fmu_warnings(w: &[String]) {
+    const SHOWN: usize = 5;
+    for line in w.iter().take(SHOWN) {
+        eprintln!("warning: FMU {line}");
+    }
+    if w.len() > SHOWN {
+        eprintln!("warning: ... and {} more FMU warnings", w.len() - SHOWN);
     }
 }
 

@@ -54,6 +54,9 @@ pub enum VehicleArg {
     Oscillator,
     /// Moving concentrated force P = M g.
     Force,
+    /// The 10-DOF RailCar of DESIGN.md §1 (four wheelsets with stiff unilateral contact;
+    /// `--cars N` for a train).
+    Railcar,
 }
 
 impl From<VehicleArg> for VehicleKind {
@@ -61,6 +64,7 @@ impl From<VehicleArg> for VehicleKind {
         match v {
             VehicleArg::Oscillator => VehicleKind::Oscillator,
             VehicleArg::Force => VehicleKind::Force,
+            VehicleArg::Railcar => VehicleKind::RailCar,
         }
     }
 }
@@ -173,6 +177,13 @@ pub struct ScenarioArgs {
     /// Scenario JSON file (default: the seed's Table 1).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Cars of a RailCar train (--vehicle railcar; default: the scenario's, 1).
+    #[arg(long, value_parser = count_parser, allow_negative_numbers = true)]
+    pub cars: Option<usize>,
+    /// Distance between the front wheelsets of two consecutive RailCars, m (default: the
+    /// scenario's, 25).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub car_length: Option<f64>,
 }
 
 impl ScenarioArgs {
@@ -194,6 +205,7 @@ impl ScenarioArgs {
         if let Some(n) = self.modes {
             sc.bridge.n_modes = n;
         }
+        self.apply_train(&mut sc)?;
         if let Some(t) = self.t_end {
             if !(t.is_finite() && t > 0.0) {
                 return Err(Error::param(
@@ -215,7 +227,37 @@ impl ScenarioArgs {
             }
             other => other,
         })?;
-        Ok(sc)
+        Ok(sc.for_kind(self.vehicle.into()))
+    }
+
+    /// `--cars` and `--car-length`, for `--vehicle railcar` only.
+    fn apply_train(&self, sc: &mut Scenario) -> Result<()> {
+        let railcar = self.vehicle == VehicleArg::Railcar;
+        for (flag, given) in [
+            ("--cars", self.cars.is_some()),
+            ("--car-length", self.car_length.is_some()),
+        ] {
+            if given && !railcar {
+                return Err(Error::param(flag, "needs --vehicle railcar"));
+            }
+        }
+        if let Some(n) = self.cars {
+            sc.cars = n;
+        }
+        if let Some(l) = self.car_length {
+            sc.car_length = l;
+        }
+        crate::physics::railcar_coupled::check_train(&sc.railcar, sc.cars, sc.car_length).map_err(
+            |e| match e {
+                Error::InvalidParameter { field, reason } if field == "cars" => {
+                    Error::param("--cars", reason)
+                }
+                Error::InvalidParameter { field, reason } if field == "car_length" => {
+                    Error::param("--car-length", reason)
+                }
+                other => other,
+            },
+        )
     }
 }
 

@@ -185,11 +185,24 @@ pub fn print_summary(s: &Summary) {
         s.peak_u * 1e3
     );
     println!(
-        "  static deflection M g L^3/(48 E I)  : {:.4} mm",
+        "  static deflection {:<18}: {:.4} mm",
+        s.static_label,
         s.static_deflection * 1e3
     );
     println!(
         "  dynamic amplification               : {:.4}",
         s.amplification
     );
+    if s.unilateral {
+        match s.first_contact_loss {
+            None if s.contact_losses > 0 => {}
+            None => println!("  wheel-rail contact                  : kept throughout (no lift-off)"),
+            Some((t, j)) => println!(
+                "  wheel-rail contact                  : LOST {} time(s), first wheelset {} of car {} at t = {t:.6} s",
+                s.contact_losses,
+                j % 4 + 1,
+                j / 4 + 1
+            ),
+        }
+    }
 }

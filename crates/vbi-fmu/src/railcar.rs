@@ -380,6 +380,23 @@ impl Glue for RailCarGlue {
         Ok(())
     }
 
+    /// Each rail deflection moves to the end of the step along the polynomial the step used
+    /// (with the rate `contact[k].v` when `contact[k].w` has no derivative), so that until the
+    /// importer sets it again the outputs see the rail the car was stepped over (the force at
+    /// the end of a step is consistent with the wheelset's position).
+    fn advance_inputs(&mut self, inputs: &mut [InputPoly], h: f64) {
+        let r = rails(inputs);
+        for (k, p) in r.iter().enumerate() {
+            let w = &mut inputs[2 * k];
+            if w.d1.is_none() && w.d2.is_none() {
+                w.value = p[0] + p[1] * h + 0.5 * p[2] * h * h;
+            }
+        }
+        for i in inputs.iter_mut() {
+            i.advance(h);
+        }
+    }
+
     fn drain_log(&mut self, out: &mut Vec<LogLine>) {
         out.append(&mut self.log);
     }
@@ -585,5 +602,31 @@ mod tests {
         assert!(e.contains("`L_t`"), "{e}");
         assert!(m.check_real(VR_M_C, -1.0).is_err());
         assert!(m.check_real(VR_G, 0.0).is_err());
+    }
+}
+#[cfg(test)]
+mod timing_probe {
+    use super::*;
+    use crate::model::Model;
+    #[test]
+    #[ignore]
+    fn probe() {
+        for h in [0.001, 0.0005, 0.002] {
+            let mut m = RailCarFmu::new();
+            let t0 = std::time::Instant::now();
+            for i in 0..3000 {
+                let w = 1e-5 * (i as f64 * 0.01).sin();
+                for k in 1..=4 {
+                    m.set_real(contact_vrs(k).0[0], w).unwrap();
+                }
+                m.do_step(h).unwrap();
+                let _ = m.get_real(VR_A_C).unwrap();
+            }
+            eprintln!(
+                "h {h}: {:?} per step, built {}",
+                t0.elapsed() / 3000,
+                m.glue().stepper().propagators_built()
+            );
+        }
     }
 }

@@ -43,7 +43,7 @@ pub const MAX_EVENTS_PER_STEP: usize = 64;
 const MONITOR_PER_PERIOD: f64 = 8.0;
 
 /// Cached propagators (step lengths × modes).
-const CACHE: usize = 16;
+const CACHE: usize = 32;
 
 /// A change of contact at `t` (s, from the start of the step): wheelset `wheel` (0-based) lifted
 /// off (`lift_off`) or touched down.
@@ -75,7 +75,10 @@ pub struct RailCarStepper {
     x: CarState,
     mode: Mode,
     h_monitor: f64,
-    cache: Vec<((u64, u8), Propagator)>,
+    /// (key, time of last use, propagator).
+    cache: Vec<((u64, u8), u64, Propagator)>,
+    clock: u64,
+    built: std::cell::Cell<usize>,
     events: Vec<ContactEvent>,
 }
 
@@ -95,6 +98,8 @@ impl RailCarStepper {
             mode: [true; N_WHEELS],
             h_monitor: period / MONITOR_PER_PERIOD,
             cache: Vec::new(),
+            clock: 0,
+            built: std::cell::Cell::new(0),
             events: Vec::new(),
         })
     }
@@ -190,6 +195,7 @@ impl RailCarStepper {
     /// The propagator of length `h` in `mode` from the exponential of Van Loan's matrix.
     fn propagator(&self, h: f64, mode: Mode) -> Propagator {
         const N: usize = N_STATE + 3 * CHANNELS;
+        self.built.set(self.built.get() + 1);
         let (a, b) = (self.a_matrix(mode), self.b_matrix(mode));
         let mut m = DMatrix::<f64>::zeros(N, N);
         for i in 0..N_STATE {
@@ -211,18 +217,31 @@ impl RailCarStepper {
         }
     }
 
-    /// The cached propagator of length `h` in `mode`.
+    /// The cached propagator of length `h` in `mode` (least recently used dropped first: the
+    /// step lengths of a master's regular grid differ in their last bits from step to step, a
+    /// dozen distinct values over a run, and must stay cached while the one-off pieces cut at
+    /// restart times come and go).
     fn cached(&mut self, h: f64, mode: Mode) -> usize {
         let key = (h.to_bits(), mode_bits(mode));
-        if let Some(i) = self.cache.iter().position(|(k, _)| *k == key) {
+        self.clock += 1;
+        if let Some(i) = self.cache.iter().position(|(k, _, _)| *k == key) {
+            self.cache[i].1 = self.clock;
             return i;
         }
-        let p = self.propagator(h, mode);
-        if self.cache.len() >= CACHE {
-            self.cache.remove(0);
+        let entry = (key, self.clock, self.propagator(h, mode));
+        if self.cache.len() < CACHE {
+            self.cache.push(entry);
+            return self.cache.len() - 1;
         }
-        self.cache.push((key, p));
-        self.cache.len() - 1
+        let oldest = self.cache.iter().enumerate().min_by_key(|(_, e)| e.1);
+        let i = oldest.map_or(0, |(i, _)| i);
+        self.cache[i] = entry;
+        i
+    }
+
+    /// Propagators computed so far (the cache's misses).
+    pub fn propagators_built(&self) -> usize {
+        self.built.get()
     }
 
     /// Advances the car over [0, h] under the rail deflections `w` (one polynomial per
@@ -279,7 +298,7 @@ impl RailCarStepper {
             let x_end = match cached {
                 Some(len) => {
                     let i = self.cached(len, self.mode);
-                    apply(&self.cache[i].1, &x_start, w, t)
+                    apply(&self.cache[i].2, &x_start, w, t)
                 }
                 None => apply(&self.propagator(tb - t, self.mode), &x_start, w, t),
             };
