@@ -6,9 +6,13 @@ use std::path::{Path, PathBuf};
 
 use crate::cosim::{macro_grid, run_system};
 use crate::error::{Error, Result};
+use crate::figures::{
+    cosim_style, curve, difference, difference_panel, first_period, run_style, u_panel, w_panel,
+    SIGN_CONVENTION,
+};
 use crate::master::{Algorithm, MasterOptions};
 use crate::physics::FeOptions;
-use crate::plot::{time_histories, Panel, Series};
+use crate::plot::{write_svg, Figure, Style};
 use crate::scenario::{Scenario, SEED_SPEEDS_KMH};
 use crate::simulate::{simulate, BridgeKind, Method, SimOptions, Summary, TimeSeries, VehicleKind};
 
@@ -17,6 +21,11 @@ use crate::simulate::{simulate, BridgeKind, Method, SimOptions, Summary, TimeSer
 pub struct Solution {
     /// Short label ("RK45 oscillator", …).
     pub label: String,
+    /// How the figures draw it (fixed per method, see [`crate::figures`]).
+    pub style: Style,
+    /// Whether it solves the reference's model (modal bridge, sprung mass), so that its
+    /// difference from the reference is a numerical error and goes into the difference panel.
+    pub same_model: bool,
     pub series: TimeSeries,
     pub summary: Summary,
     /// Max |error| of w_mid against the monolithic RK45 oscillator solution, relative to its peak.
@@ -57,6 +66,8 @@ pub fn cosim_solutions(sc: &Scenario, opts: &DemoOptions) -> Result<Vec<Solution
         let label = format!("co-sim {} p={p} H={}ms", algorithm.name(), opts.dt * 1e3);
         out.push(Solution {
             label,
+            style: cosim_style(algorithm),
+            same_model: true,
             series,
             summary,
             error_vs_rk45: None,
@@ -138,6 +149,8 @@ pub fn monolithic_case(speed_kmh: f64, opts: &DemoOptions) -> Result<Case> {
         )?;
         solutions.push(Solution {
             label: label.into(),
+            style: run_style(kind, &bridge, method),
+            same_model: kind == VehicleKind::Oscillator && bridge == BridgeKind::Modal,
             series,
             summary,
             error_vs_rk45: None,
@@ -192,68 +205,114 @@ pub fn table(cases: &[Case]) -> String {
     t
 }
 
-fn series(c: &Case, f: impl Fn(&crate::physics::Outputs) -> f64, with_u: bool) -> Vec<Series> {
+/// The curves of `f` (mm) of the solutions of `c` (those with a vehicle body only, when `with_u`).
+fn curves(
+    c: &Case,
+    f: fn(&crate::physics::Outputs) -> f64,
+    with_u: bool,
+) -> Vec<crate::plot::Series> {
     c.solutions
         .iter()
         .filter(|s| !with_u || s.summary.peak_u > 0.0)
-        .map(|s| Series {
-            label: s.label.clone(),
-            points: s.series.rows.iter().map(|r| (r.t, f(r) * 1e3)).collect(),
+        .map(|s| curve(&s.label, s.style, &s.series, f))
+        .collect()
+}
+
+/// |w − w_reference| of the solutions of the reference's model (the numerical errors).
+fn differences(c: &Case, window: f64) -> Vec<crate::plot::Series> {
+    let reference = &c.solutions[0];
+    c.solutions
+        .iter()
+        .skip(1)
+        .filter(|s| s.same_model)
+        .map(|s| {
+            difference(
+                &s.label,
+                s.style,
+                &s.series,
+                &reference.series,
+                window,
+                |r| r.w_mid,
+            )
         })
         .collect()
 }
 
+/// The caption of the demo's figures.
+fn caption(extra: &str) -> Vec<String> {
+    vec![
+        SIGN_CONVENTION.into(),
+        format!(
+            "Reference: RK45 oscillator (one-mode modal beam, sprung mass). Dashed: other solvers of \
+             that model; solid: other models (FE beam, moving force).{extra}"
+        ),
+    ]
+}
+
 /// Writes the seed's Figs. 6–10 for the cases (5, 60, 160 km/h) into `dir`; returns the files.
+/// Figs. 6, 7 and 9 add a panel (c) with the difference of each solver of the reference's model
+/// from the reference, where the curves of (a) lie on top of each other.
 pub fn figures(cases: &[Case], dir: &Path) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
-    let w = |c: &Case, zoom: Option<(f64, f64)>, title: &str| Panel {
-        title: title.into(),
-        y_label: "w(L/2, t) [mm]".into(),
-        series: series(c, |r| r.w_mid, false),
-        x_range: zoom,
-    };
-    let u = |c: &Case| Panel {
-        title: "(b) vehicle body displacement".into(),
-        y_label: "u(t) [mm]".into(),
-        series: series(c, |r| r.u, true),
-        x_range: None,
-    };
+    // The seed's bridge (the demo varies only the speed): one period of its first mode.
+    let window = first_period(&Scenario::default());
+    let w = |c: &Case| curves(c, |r| r.w_mid, false);
     let find = |v: f64| cases.iter().find(|c| (c.speed_kmh - v).abs() < 1e-9);
-    let mut emit = |name: &str, title: String, panels: Vec<Panel>| -> Result<()> {
+    let mut emit = |name: &str, fig: Figure| -> Result<()> {
         let p = dir.join(name);
-        time_histories(&p, &title, &panels)?;
+        write_svg(&p, &fig)?;
         files.push(p);
         Ok(())
     };
     for (fig, v) in [(6, 5.0), (7, 60.0), (9, 160.0)] {
         if let Some(c) = find(v) {
+            let title =
+                format!("Fig. {fig}: vibration of the bridge span and of the vehicle, {v} km/h");
+            let panels = vec![
+                w_panel("(a) midspan deflection", w(c), None),
+                u_panel("(b) vehicle body displacement", curves(c, |r| r.u, true)),
+                difference_panel(
+                    "(c) difference from the RK45 oscillator",
+                    window,
+                    differences(c, window),
+                ),
+            ];
             emit(
                 &format!("fig{fig}_{v}kmh.svg"),
-                format!("Fig. {fig}: vibration of the bridge span and of the vehicle, {v} km/h"),
-                vec![w(c, None, "(a) midspan deflection"), u(c)],
+                Figure {
+                    title,
+                    x_label: "t [s]".into(),
+                    panels,
+                    caption: caption(""),
+                },
             )?;
         }
     }
-    for (fig, v, a, b) in [
-        (8, 60.0, (0.5, 1.3), (1.7, 2.4)),
-        (10, 160.0, (0.1, 0.5), (0.4, 1.6)),
+    for (fig, v, a, b, diff_fig) in [
+        (8, 60.0, (0.5, 1.3), (1.7, 2.4), 7),
+        (10, 160.0, (0.1, 0.5), (0.4, 1.6), 9),
     ] {
         if let Some(c) = find(v) {
+            let panels = vec![
+                w_panel(
+                    &format!("(a) {:.1} – {:.1} s (maximum displacement)", a.0, a.1),
+                    w(c),
+                    Some(a),
+                ),
+                w_panel(
+                    &format!("(b) {:.1} – {:.1} s (free response)", b.0, b.1),
+                    w(c),
+                    Some(b),
+                ),
+            ];
             emit(
                 &format!("fig{fig}_{v}kmh_zoom.svg"),
-                format!("Fig. {fig}: midspan deflection at {v} km/h, zoomed"),
-                vec![
-                    w(
-                        c,
-                        Some(a),
-                        &format!("(a) {:.1} – {:.1} s (maximum displacement)", a.0, a.1),
-                    ),
-                    w(
-                        c,
-                        Some(b),
-                        &format!("(b) {:.1} – {:.1} s (free response)", b.0, b.1),
-                    ),
-                ],
+                Figure {
+                    title: format!("Fig. {fig}: midspan deflection at {v} km/h, zoomed"),
+                    x_label: "t [s]".into(),
+                    panels,
+                    caption: caption(&format!(" Differences: Fig. {diff_fig}(c).")),
+                },
             )?;
         }
     }

@@ -18,6 +18,7 @@
 pub mod cli;
 pub mod cosim;
 pub mod demo;
+pub mod figures;
 pub mod fmu_build;
 pub mod plot;
 pub mod scenario;

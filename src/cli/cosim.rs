@@ -160,6 +160,9 @@ pub struct CosimArgs {
     /// Skip the comparison with the monolithic RK45 solution.
     #[arg(long)]
     pub no_compare: bool,
+    /// Draw w_mid(t), u(t) and, when compared, the reference and the difference, into this SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
 }
 
 pub fn run(a: CosimArgs) -> Result<()> {
@@ -199,6 +202,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if let Some(ts) = res.time_series() {
         super::simulate::print_summary(&Summary::of(&ts, &sc, kind));
     }
+    let mut reference = None;
     if !a.no_compare {
         if res.column("w_mid").is_none() {
             println!("  comparison skipped: the system records no `w_mid` column");
@@ -215,7 +219,17 @@ pub fn run(a: CosimArgs) -> Result<()> {
                 );
             }
             print_comparison(&Comparison::of(&res, &r, None));
+            reference = Some(r);
         }
+    }
+    if let Some(p) = &a.plot {
+        let ts = res
+            .time_series()
+            .ok_or_else(|| Error::param("--plot", "needs the recorded columns w_mid, x and F"))?;
+        let scheme = (opts.algorithm, opts.extrapolation, grid.dt);
+        let fig = crate::figures::cosim_figure(&sc, kind, &bridge, scheme, &ts, reference.as_ref());
+        crate::plot::write_svg(p, &fig)?;
+        println!("wrote {}", p.display());
     }
     if let Some(p) = &a.out {
         let missing_u = if kind == VehicleKind::Force {

@@ -6,6 +6,10 @@ use clap::Args;
 
 use crate::demo::{run as run_demo, DemoOptions};
 use crate::error::{Error, Result};
+use crate::scenario::{Scenario, SEED_SPEEDS_KMH};
+
+/// Most output rows of one solution of the demo.
+const MAX_ROWS: f64 = 1.0e6;
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
@@ -26,6 +30,37 @@ pub fn run(a: DemoArgs) -> Result<()> {
             "--dt",
             format!("must be a finite step > 0, got {}", a.dt),
         ));
+    }
+    // Every solution of every speed is kept for the table and the figures: bound the rows.
+    let longest = Scenario {
+        speed_kmh: SEED_SPEEDS_KMH
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min),
+        ..Default::default()
+    }
+    .default_t_end();
+    let rows = longest / a.dt;
+    if rows > MAX_ROWS {
+        return Err(Error::param(
+            "--dt",
+            format!(
+                "{} s gives {rows:.3e} rows per solution at 5 km/h (the demo keeps 21 solutions; at \
+                 most {MAX_ROWS:.0e}): use --dt >= {:.1e}, or `vbi simulate` / `vbi cosim` for one finer run",
+                a.dt,
+                longest / MAX_ROWS
+            ),
+        ));
+    }
+    let period = crate::figures::first_period(&Scenario::default());
+    if a.dt > period / 10.0 {
+        eprintln!(
+            "warning: --dt {} s resolves the bridge's first period ({period:.3} s) with {:.1} steps: \
+             the Newmark and co-simulation results are far from converged (use --dt <= {:.3})",
+            a.dt,
+            period / a.dt,
+            period / 20.0
+        );
     }
     if a.modes < 1 || a.modes > crate::physics::MAX_MODES {
         return Err(Error::param(

@@ -6,7 +6,7 @@ use clap::Args;
 
 use super::{BridgeArgs, MethodArg, ScenarioArgs};
 use crate::error::{Error, Result};
-use crate::plot::{time_histories, Panel, Series};
+use crate::plot::write_svg;
 use crate::simulate::{simulate, SimOptions, Summary, VehicleKind};
 
 #[derive(Args, Debug)]
@@ -98,29 +98,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         println!("wrote {} ({} rows)", p.display(), ts.rows.len());
     }
     if let Some(p) = &a.plot {
-        let label = format!("{} ({})", kind.name(), opts.method.name());
-        let mut panels = vec![Panel {
-            title: "(a) midspan deflection of the bridge".into(),
-            y_label: "w(L/2, t) [mm]".into(),
-            series: vec![Series {
-                label: label.clone(),
-                points: ts.rows.iter().map(|r| (r.t, r.w_mid * 1e3)).collect(),
-            }],
-            x_range: None,
-        }];
-        if kind == VehicleKind::Oscillator {
-            panels.push(Panel {
-                title: "(b) vehicle body displacement".into(),
-                y_label: "u(t) [mm]".into(),
-                series: vec![Series {
-                    label,
-                    points: ts.rows.iter().map(|r| (r.t, r.u * 1e3)).collect(),
-                }],
-                x_range: None,
-            });
-        }
-        let title = format!("{} km/h, {} mode(s)", sc.speed_kmh, sc.bridge.n_modes);
-        time_histories(p, &title, &panels)?;
+        write_svg(p, &crate::figures::run_figure(&sc, kind, &opts, &ts))?;
         println!("wrote {}", p.display());
     }
     Ok(())
