@@ -287,16 +287,20 @@ def main(argv=None):
     ap.add_argument("--no-restart", action="store_true",
                     help="do not end a macro step at the exit of the span")
     ap.add_argument("--out", default=None, help="CSV file (t,w_mid,u,F,w_contact,x,a_mid)")
+    ap.add_argument("--repeats", type=int, default=1, help="runs; the fastest is reported")
     a = ap.parse_args(argv)
     if not (a.macro_step > 0 and math.isfinite(a.macro_step)):
         sys.exit(f"error: --macro-step must be a finite step > 0, got {a.macro_step}")
+    if not 1 <= a.repeats <= 10000:
+        sys.exit(f"error: --repeats must be in 1..=10000, got {a.repeats}")
     sc = dict(SEED, speed_kmh=a.speed_kmh)
-    rows, cols, secs, steps = cosimulate(a.fmu_dir, a.algorithm, a.macro_step, a.extrapolation,
-                                         sc, a.t_end, not a.no_restart)
+    runs = [cosimulate(a.fmu_dir, a.algorithm, a.macro_step, a.extrapolation, sc, a.t_end,
+                       not a.no_restart) for _ in range(a.repeats)]
+    rows, cols, secs, steps = min(runs, key=lambda r: r[2])
     peak = max(abs(r[1]) for r in rows)
     print(f"fmpy master: {a.algorithm}, H = {rows[1][0]:.6g} s, extrapolation {a.extrapolation}: "
-          f"{steps} macro steps in {secs * 1e3:.1f} ms ({secs * 1e6 / steps:.1f} us per step); "
-          f"peak w_mid {peak * 1e3:.4f} mm")
+          f"{steps} macro steps in {secs * 1e3:.1f} ms, best of {a.repeats} "
+          f"({secs * 1e6 / steps:.3f} us per step); peak w_mid {peak * 1e3:.4f} mm")
     if a.out:
         write_csv(rows, cols, a.out)
         print(f"wrote {a.out}")

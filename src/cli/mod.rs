@@ -40,7 +40,8 @@ pub enum Command {
     Cosim(cosim::CosimArgs),
     /// Studies: `vbi study step-size` (co-simulation error vs macro step, observed orders).
     Study(study::StudyArgs),
-    /// Cost per macro step: Rust master (C ABI) vs monolithic RK4 vs the fmpy master; ratios.
+    /// Benchmarks: `vbi bench [cosim]`, cost per macro step of the Rust master (C ABI) vs
+    /// monolithic RK4 vs two fmpy masters, with the ratios.
     Bench(bench::BenchArgs),
 }
 
