@@ -22,7 +22,7 @@ import sys
 import numpy as np
 from fmpy import simulate_fmu
 
-# The seed's case (DESIGN.md, Table 1 of the paper).
+# The seed's case (docs/design.md §1, Table 1 of the paper).
 L, E, I, m = 30.0, 205e9, 0.08143, 2971.0
 P = 17000.0 * 9.81
 V = 160.0 / 3.6

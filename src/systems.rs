@@ -8,7 +8,7 @@ use crate::master::system::{ComponentSpec, ConnectionSpec, RecordSpec, SystemSpe
 use crate::scenario::Scenario;
 use crate::simulate::VehicleKind;
 
-/// The Bridge–Vehicle (or Bridge–MovingForce) system of DESIGN.md §2 for a scenario, with the
+/// The Bridge–Vehicle (or Bridge–MovingForce) system of docs/design.md §2 for a scenario, with the
 /// FMUs in `fmu_dir` (`vehicle_fmu` replaces the Vehicle FMU; its parameters are then optional).
 pub fn bridge_vehicle(
     sc: &Scenario,

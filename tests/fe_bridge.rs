@@ -67,7 +67,7 @@ fn max_diff(a: &TimeSeries, b: &TimeSeries) -> f64 {
 fn moving_force_at_5_kmh_peaks_at_the_static_deflection() {
     let sc = seed(5.0, 1);
     let (_, s) = simulate(&sc, VehicleKind::Force, &newmark(fe(60), 0.002, 1, None)).unwrap();
-    // DESIGN.md §1: M g L³/(48 E I) = 5.62 mm (quasi-static crossing: α = 0.0056).
+    // docs/design.md §1: M g L³/(48 E I) = 5.62 mm (quasi-static crossing: α = 0.0056).
     assert!((s.static_deflection - 5.62e-3).abs() < 5e-6);
     let rel = (s.peak_w_mid - s.static_deflection).abs() / s.static_deflection;
     eprintln!(

@@ -31,7 +31,7 @@ fn tight() -> SimOptions {
 
 #[test]
 fn moving_force_matches_fryba_closed_form() {
-    // DESIGN.md §1: Frýba's undamped moving-force solution, valid while the force is on the span.
+    // docs/design.md §1: Frýba's undamped moving-force solution, valid while the force is on the span.
     for &modes in &[1usize, 5] {
         for &kmh in &[60.0, 160.0] {
             let mut sc = seed(kmh, modes);
@@ -68,9 +68,9 @@ fn moving_force_matches_fryba_closed_form() {
 #[test]
 fn quasi_static_crossing_gives_static_deflection() {
     // 0.5 km/h: one Galerkin mode gives q = 2 P L³/(π⁴ E I) = (96/π⁴)·P L³/(48 E I) = 5.538 mm
-    // (DESIGN.md and issue 2 write the factor as "48/π⁴" but give this value, 5.538 mm: the value
-    // is right, the factor is 96/π⁴); 9 modes come within 0.1 % of the exact static 5.62 mm
-    // (the series Σ 96/(π⁴ n⁴) over odd n converges to 1).
+    // (issue 2 wrote the factor as "48/π⁴" but gave this value, 5.538 mm: the value is right,
+    // the factor is 96/π⁴, as docs/design.md §1 has it); 9 modes come within 0.1 % of the exact
+    // static 5.62 mm (the series Σ 96/(π⁴ n⁴) over odd n converges to 1).
     let sc1 = seed(0.5, 1);
     let w_st = sc1.bridge.static_midspan(sc1.vehicle.mass * sc1.g);
     assert!((w_st - 5.62e-3).abs() < 5e-6);

@@ -27,7 +27,7 @@ pub const VR_MID_W: u32 = 22;
 pub const VR_MID_A: u32 = 23;
 pub const VR_MID_V: u32 = 24;
 
-/// The Bridge's variables (DESIGN.md §2, plus `midspan.v`).
+/// The Bridge's variables (docs/design.md §2, plus `midspan.v`).
 pub static VARIABLES: &[Variable] = &[
     Variable::param("L", VR_L, "m", 30.0, "Span length"),
     Variable::param("E", VR_E, "Pa", 205.0e9, "Young's modulus"),

@@ -15,7 +15,7 @@ pub const VR_VX: u32 = 22;
 /// The seed's default force, P = M g = 17 000 kg × 9.81 m/s².
 pub const DEFAULT_FORCE: f64 = 17_000.0 * 9.81;
 
-/// The MovingForce's variables (DESIGN.md §2).
+/// The MovingForce's variables (docs/design.md §2).
 pub static VARIABLES: &[Variable] = &[
     Variable::param(
         "P",

@@ -24,7 +24,7 @@ pub const VR_A: u32 = 25;
 /// The seed's speed, 160 km/h in m/s.
 pub const DEFAULT_SPEED: f64 = 160.0 / 3.6;
 
-/// The Vehicle's variables (DESIGN.md §2, plus `ud`).
+/// The Vehicle's variables (docs/design.md §2, plus `ud`).
 pub static VARIABLES: &[Variable] = &[
     Variable::param("M", VR_MASS, "kg", 17_000.0, "Sprung mass"),
     Variable::param("k", VR_K, "N/m", 2762.95e3, "Suspension stiffness"),

@@ -512,7 +512,7 @@ mod tests {
     #[test]
     fn seed_frequency_and_static_values() {
         let p = BridgeParams::default();
-        // DESIGN.md §1: f1 from E, I, m is 4.137 Hz; M g L³/(48 E I) = 5.62 mm.
+        // docs/design.md §1: f1 from E, I, m is 4.137 Hz; M g L³/(48 E I) = 5.62 mm.
         assert!((p.omega(1) / (2.0 * PI) - 4.137).abs() < 1e-3);
         assert!((p.static_midspan(17_000.0 * 9.81) - 5.62e-3).abs() < 5e-6);
     }

@@ -511,7 +511,7 @@ mod tests {
             eprintln!("static midspan, {n} elements: {w:.9e} m vs {exact:.9e} m, rel {rel:.2e}");
             assert!(rel < 1e-6, "{n} elements: rel error {rel:e}");
         }
-        // DESIGN.md §1: M g L³/(48 E I) = 5.62 mm.
+        // docs/design.md §1: M g L³/(48 E I) = 5.62 mm.
         assert!((p.static_midspan(force) - 5.62e-3).abs() < 5e-6);
     }
 
