@@ -283,6 +283,7 @@ def main(argv=None):
     ap.add_argument("--macro-step", type=float, default=1e-3)
     ap.add_argument("--extrapolation", type=int, choices=[0, 1, 2], default=0)
     ap.add_argument("--speed-kmh", type=float, default=SEED["speed_kmh"])
+    ap.add_argument("--modes", type=int, default=SEED["n_modes"], help="bridge modes N")
     ap.add_argument("--t-end", type=float, default=None)
     ap.add_argument("--no-restart", action="store_true",
                     help="do not end a macro step at the exit of the span")
@@ -293,7 +294,9 @@ def main(argv=None):
         sys.exit(f"error: --macro-step must be a finite step > 0, got {a.macro_step}")
     if not 1 <= a.repeats <= 10000:
         sys.exit(f"error: --repeats must be in 1..=10000, got {a.repeats}")
-    sc = dict(SEED, speed_kmh=a.speed_kmh)
+    if not 1 <= a.modes <= 1000:
+        sys.exit(f"error: --modes must be in 1..=1000, got {a.modes}")
+    sc = dict(SEED, speed_kmh=a.speed_kmh, n_modes=a.modes)
     runs = [cosimulate(a.fmu_dir, a.algorithm, a.macro_step, a.extrapolation, sc, a.t_end,
                        not a.no_restart) for _ in range(a.repeats)]
     rows, cols, secs, steps = min(runs, key=lambda r: r[2])

@@ -50,7 +50,7 @@ def open_fmu(path, name, params, t_end):
     return fmu, vrs, folder
 
 
-def run(fmu_dir, h, speed_kmh, t_end=None):
+def run(fmu_dir, h, speed_kmh, t_end=None, modes=1):
     """Runs the loop; returns (macro steps, seconds in the loop, final midspan deflection)."""
     v = speed_kmh / 3.6
     if t_end is None:
@@ -58,7 +58,8 @@ def run(fmu_dir, h, speed_kmh, t_end=None):
     n = max(1, math.ceil(t_end / h - 1e-9))
     dt = t_end / n
     fmu_dir = Path(fmu_dir)
-    bridge, bv, bdir = open_fmu(fmu_dir / "Bridge.fmu", "bridge", BRIDGE, t_end)
+    bridge, bv, bdir = open_fmu(fmu_dir / "Bridge.fmu", "bridge", dict(BRIDGE, n_modes=modes),
+                                t_end)
     vehicle, vv, vdir = open_fmu(fmu_dir / "Vehicle.fmu", "vehicle", dict(VEHICLE, v=v), t_end)
     v_out = [vv["contact.F"], vv["contact.x"], vv["contact.vx"]]
     b_in = [bv["contact.F"], bv["contact.x"], bv["contact.vx"]]
@@ -89,6 +90,7 @@ def main(argv=None):
     ap.add_argument("--macro-step", type=float, default=1e-3)
     ap.add_argument("--speed-kmh", type=float, default=160.0)
     ap.add_argument("--t-end", type=float, default=None)
+    ap.add_argument("--modes", type=int, default=1, help="bridge modes N")
     ap.add_argument("--repeats", type=int, default=1, help="runs; the fastest is reported")
     a = ap.parse_args(argv)
     if not (math.isfinite(a.macro_step) and a.macro_step > 0):
@@ -99,7 +101,10 @@ def main(argv=None):
         sys.exit(f"error: --t-end must be a finite time > 0, got {a.t_end}")
     if not 1 <= a.repeats <= 10000:
         sys.exit(f"error: --repeats must be in 1..=10000, got {a.repeats}")
-    runs = [run(a.fmu_dir, a.macro_step, a.speed_kmh, a.t_end) for _ in range(a.repeats)]
+    if not 1 <= a.modes <= 1000:
+        sys.exit(f"error: --modes must be in 1..=1000, got {a.modes}")
+    runs = [run(a.fmu_dir, a.macro_step, a.speed_kmh, a.t_end, a.modes)
+            for _ in range(a.repeats)]
     steps, secs, w_mid = min(runs, key=lambda r: r[1])
     print(f"lean fmpy loop: Jacobi hold, {steps} macro steps in {secs * 1e3:.1f} ms, best of "
           f"{a.repeats} ({secs * 1e6 / steps:.3f} us per step); final w_mid {w_mid * 1e3:.4f} mm")

@@ -93,8 +93,11 @@ fn cosim(a: CosimBenchArgs) -> Result<()> {
         a.repeats
     );
     print_rust(&c);
-    if a.system.system.is_some() || a.system.vehicle_fmu.is_some() {
-        println!("  fmpy masters: skipped (they run the built-in system with our FMUs only)");
+    if a.system.system.is_some()
+        || a.system.vehicle_fmu.is_some()
+        || kind != VehicleKind::Oscillator
+    {
+        println!("  fmpy masters: skipped (they run the built-in Bridge-Vehicle system only)");
         return Ok(());
     }
     let Some(py) = python else {
@@ -109,6 +112,8 @@ fn cosim(a: CosimBenchArgs) -> Result<()> {
         a.macro_step.to_string(),
         "--speed-kmh".into(),
         sc.speed_kmh.to_string(),
+        "--modes".into(),
+        sc.bridge.n_modes.to_string(),
         "--repeats".into(),
         a.repeats.to_string(),
     ];
@@ -126,6 +131,9 @@ fn cosim(a: CosimBenchArgs) -> Result<()> {
         args.push("--no-restart".into());
     }
     let generic = python_step_cost(&py, PythonMaster::Generic, &args)?;
+    if a.scenario.scenario.is_some() {
+        println!("  note: the fmpy masters run the seed's parameters at this speed and mode count");
+    }
     print_python(&c, generic, lean);
     Ok(())
 }
