@@ -184,7 +184,12 @@ pub fn write_csv(rows: &[StudyRow], path: &Path) -> Result<()> {
 /// Writes the log–log plot (relative error vs H, one line per scheme, slope 1/2/3 guides).
 pub fn write_svg(rows: &[StudyRow], path: &Path) -> Result<()> {
     let plot_err = |e: String| Error::Msg(format!("plotting {}: {e}", path.display()));
-    let pos: Vec<&StudyRow> = rows.iter().filter(|r| r.all.rel() > 0.0).collect();
+    // Finite, positive errors only: an infinite one (a zero peak) would give the log axis an
+    // infinite range, on which the plotting library's tick search never ends.
+    let pos: Vec<&StudyRow> = rows
+        .iter()
+        .filter(|r| r.all.rel().is_finite() && r.all.rel() > 0.0)
+        .collect();
     if pos.is_empty() {
         return Err(Error::Msg("nothing to plot".into()));
     }

@@ -253,3 +253,42 @@ fn simulate_and_cosim_figures_say_what_they_show() {
         "no difference panel"
     );
 }
+
+/// The step-size study's log–log plot with an infinite relative error (a run whose reference
+/// peak is 0) used to hand the plotting library an infinite axis range; it must still finish.
+#[test]
+fn the_step_size_plot_ignores_infinite_errors() {
+    use vbi_cosim::cosim::Comparison;
+    use vbi_cosim::master::Algorithm;
+    use vbi_cosim::study::{write_svg, StudyRow};
+    let row = |h: f64, err: f64, peak: f64| StudyRow {
+        algorithm: Algorithm::Jacobi,
+        extrapolation: 0,
+        h,
+        all: Comparison {
+            err_w_mid: err,
+            peak_w_mid: peak,
+            err_u: f64::NAN,
+            peak_u: 0.0,
+        },
+        on_span: Comparison::default(),
+        order: None,
+        order_on_span: None,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("step_size.svg");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let rows = [
+            row(0.002, 1e-5, 1e-2),
+            row(0.001, 5e-6, 1e-2),
+            row(0.0005, 1e-6, 0.0),
+        ];
+        tx.send(write_svg(&rows, &path).map(|_| path)).unwrap();
+    });
+    let done = rx
+        .recv_timeout(Duration::from_secs(120))
+        .expect("the step-size plot is still being drawn after 120 s");
+    let path = done.unwrap();
+    assert!(std::fs::read_to_string(path).unwrap().contains("<svg"));
+}
