@@ -14,8 +14,8 @@ use crate::simulate::{BridgeKind, Method, SimOptions, TimeSeries, VehicleKind};
 use plotters::style::RGBColor;
 
 /// The caption line every figure with displacement axes carries.
-pub const SIGN_CONVENTION: &str = "Displacements are positive downward: the w and u axes point \
-     down, as in the seed's figures.";
+pub const SIGN_CONVENTION: &str =
+    "Displacements are positive downward: their axes point down, as in the seed's figures.";
 
 const fn style(rgb: (u8, u8, u8), width: u32, dash: Option<(u32, u32)>) -> Style {
     Style {
