@@ -242,11 +242,9 @@ fn study_writes_its_table_csv_and_plot() {
         "--python",
         "/nonexistent/python",
     ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout} {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(stdout.contains("ratio co-simulation / RK4"), "{stdout}");
+    // A Python that cannot run is refused before any timing, naming the flag (it exited 0 once,
+    // with the failure only in stdout); tests/bench_cli.rs runs the benchmark itself.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("--python") && stderr.lines().count() == 1, "{stderr}");
 }
