@@ -246,5 +246,8 @@ fn study_writes_its_table_csv_and_plot() {
     // with the failure only in stdout); tests/bench_cli.rs runs the benchmark itself.
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("--python") && stderr.lines().count() == 1, "{stderr}");
+    assert!(
+        stderr.contains("--python") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
 }

@@ -5,7 +5,17 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
+
+/// Held while a test writes an executable and while it starts one: a child forked by another
+/// test thread between the write and its own exec would hold the file open for writing, and
+/// executing it would fail with ETXTBSY ("Text file busy").
+static EXEC_LOCK: Mutex<()> = Mutex::new(());
+
+fn exec_lock() -> MutexGuard<'static, ()> {
+    EXEC_LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 /// The FMU library of this build: next to the `vbi` binary or in its `deps/`, the newest.
 fn fmu_library() -> PathBuf {
@@ -26,6 +36,7 @@ struct Install {
 
 impl Install {
     fn new(with_library: bool) -> Self {
+        let _guard = exec_lock();
         let dir = tempfile::tempdir().unwrap();
         std::fs::copy(env!("CARGO_BIN_EXE_vbi"), dir.path().join("vbi")).unwrap();
         if with_library {
@@ -56,7 +67,10 @@ impl Install {
         for (k, v) in env {
             cmd.env(k, v);
         }
-        let mut child = cmd.spawn().unwrap();
+        let mut child = {
+            let _guard = exec_lock();
+            cmd.spawn().unwrap()
+        };
         let (start, limit) = (Instant::now(), Duration::from_secs(120));
         while child.try_wait().unwrap().is_none() {
             if start.elapsed() > limit {
