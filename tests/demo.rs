@@ -292,3 +292,26 @@ fn the_step_size_plot_ignores_infinite_errors() {
     let path = done.unwrap();
     assert!(std::fs::read_to_string(path).unwrap().contains("<svg"));
 }
+
+/// A figure that cannot be written is refused before the run, naming --plot (the whole job
+/// used to run first, then fail with "backend error").
+#[test]
+fn an_unwritable_plot_is_refused_before_the_work() {
+    for cmd in ["simulate", "cosim"] {
+        for path in ["/proc/x.svg", "/nonexistent/dir/x.svg"] {
+            let out = run_guarded(&[cmd, "--plot", path], Duration::from_secs(60));
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{cmd} {path}: {stderr}");
+            assert_eq!(stderr.lines().count(), 1, "{stderr}");
+            assert!(
+                stderr.contains("--plot") && stderr.contains(path),
+                "{stderr}"
+            );
+            assert!(
+                out.stdout.is_empty(),
+                "{cmd} ran: {}",
+                String::from_utf8_lossy(&out.stdout)
+            );
+        }
+    }
+}

@@ -167,6 +167,9 @@ pub struct CosimArgs {
 
 pub fn run(a: CosimArgs) -> Result<()> {
     let sc = a.scenario.scenario()?;
+    if let Some(p) = &a.plot {
+        crate::plot::check_writable(p, "--plot")?;
+    }
     let kind: VehicleKind = a.scenario.vehicle.into();
     let grid = macro_grid(&sc, a.macro_step, a.scenario.t_end)?;
     let bridge = a.bridge.kind()?;

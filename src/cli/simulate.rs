@@ -47,6 +47,9 @@ pub struct SimulateArgs {
 
 pub fn run(a: SimulateArgs) -> Result<()> {
     let sc = a.scenario.scenario()?;
+    if let Some(p) = &a.plot {
+        crate::plot::check_writable(p, "--plot")?;
+    }
     if !(a.dt.is_finite() && a.dt > 0.0) {
         return Err(Error::param(
             "--dt",
