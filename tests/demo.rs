@@ -167,28 +167,38 @@ fn demo_with_coarse_steps_finishes_with_every_figure() {
     }
 }
 
-/// A step so small that the demo's 21 solutions would not fit in memory is refused up front.
+/// A step so small that the demo's 21 solutions would not fit in memory, a non-physical step,
+/// and more modes than its RK45 reference can take in a minute are refused up front.
 #[test]
-fn demo_refuses_a_step_it_cannot_hold() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = run_guarded(
-        &[
-            "demo",
-            "--dt",
-            "1e-7",
-            "--out-dir",
-            dir.path().to_str().unwrap(),
-        ],
-        Duration::from_secs(60),
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{stderr}");
-    assert_eq!(stderr.lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("--dt"), "{stderr}");
-    assert!(
-        !dir.path().join("fmu").exists(),
-        "work started before the check"
-    );
+fn demo_refuses_a_step_or_modes_it_cannot_do() {
+    for (flag, value, code) in [
+        ("--dt", "1e-7", 1),
+        ("--dt", "-1", 1),
+        ("--dt", "nan", 1),
+        ("--modes", "51", 1),
+        ("--modes", "0", 1),
+        ("--modes", "-1", 2),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = run_guarded(
+            &[
+                "demo",
+                flag,
+                value,
+                "--out-dir",
+                dir.path().to_str().unwrap(),
+            ],
+            Duration::from_secs(60),
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{flag} {value}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(flag), "{stderr}");
+        assert!(
+            !dir.path().join("fmu").exists(),
+            "work started before the check"
+        );
+    }
 }
 
 /// `simulate --plot` names the bridge model it ran (the FE bridge was labelled "1 mode(s)") and

@@ -10,21 +10,25 @@ use crate::scenario::{Scenario, SEED_SPEEDS_KMH};
 
 /// Most output rows of one solution of the demo.
 const MAX_ROWS: f64 = 1.0e6;
+/// Most bridge modes of the demo.
+const MAX_MODES: usize = 50;
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
     /// Folder for the table and the figures.
     #[arg(long, default_value = "out/demo", value_name = "DIR")]
     pub out_dir: PathBuf,
-    /// Number of bridge modes (the seed uses 1).
-    #[arg(long, default_value_t = 1)]
+    /// Number of bridge modes (the seed uses 1; at most 50).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub modes: usize,
-    /// Output interval and Newmark step, s (the seed's 0.002).
-    #[arg(long, default_value_t = 0.002)]
+    /// Output interval, Newmark step and co-simulation macro step, s (the seed's 0.002).
+    #[arg(long, default_value_t = 0.002, allow_negative_numbers = true)]
     pub dt: f64,
 }
 
-pub fn run(a: DemoArgs) -> Result<()> {
+/// Refuses a step or a mode count the demo cannot do in bounded memory and time, and warns
+/// where its results will not mean much.
+fn check(a: &DemoArgs) -> Result<()> {
     if !(a.dt.is_finite() && a.dt > 0.0) {
         return Err(Error::param(
             "--dt",
@@ -32,11 +36,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
         ));
     }
     // Every solution of every speed is kept for the table and the figures: bound the rows.
+    let slowest = SEED_SPEEDS_KMH
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
     let longest = Scenario {
-        speed_kmh: SEED_SPEEDS_KMH
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min),
+        speed_kmh: slowest,
         ..Default::default()
     }
     .default_t_end();
@@ -45,10 +50,22 @@ pub fn run(a: DemoArgs) -> Result<()> {
         return Err(Error::param(
             "--dt",
             format!(
-                "{} s gives {rows:.3e} rows per solution at 5 km/h (the demo keeps 21 solutions; at \
-                 most {MAX_ROWS:.0e}): use --dt >= {:.1e}, or `vbi simulate` / `vbi cosim` for one finer run",
+                "{} s gives {rows:.3e} rows per solution at {slowest} km/h (the demo keeps 21 \
+                 solutions; at most {MAX_ROWS:.0e}): use --dt >= {:.1e}, or `vbi simulate` / \
+                 `vbi cosim` for one finer run",
                 a.dt,
                 longest / MAX_ROWS
+            ),
+        ));
+    }
+    // RK45 (the reference of every row) takes steps the highest mode limits: ~50 s at 50 modes.
+    if !(1..=MAX_MODES).contains(&a.modes) {
+        return Err(Error::param(
+            "--modes",
+            format!(
+                "must be in 1..={MAX_MODES} (its RK45 reference is limited by the highest mode; \
+                 for more use `vbi simulate --method newmark --modes N`), got {}",
+                a.modes
             ),
         ));
     }
@@ -62,16 +79,11 @@ pub fn run(a: DemoArgs) -> Result<()> {
             period / 20.0
         );
     }
-    if a.modes < 1 || a.modes > crate::physics::MAX_MODES {
-        return Err(Error::param(
-            "--modes",
-            format!(
-                "must be in 1..={}, got {}",
-                crate::physics::MAX_MODES,
-                a.modes
-            ),
-        ));
-    }
+    Ok(())
+}
+
+pub fn run(a: DemoArgs) -> Result<()> {
+    check(&a)?;
     let fmu_dir = a.out_dir.join("fmu");
     let opts = DemoOptions {
         out_dir: a.out_dir,
