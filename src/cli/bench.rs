@@ -1,6 +1,7 @@
 //! `vbi bench [cosim]`: cost per macro step of the Rust master through the FMUs' C ABI against the
 //! monolithic RK4 at the same step and two fmpy masters on the same FMUs (see `crate::bench`).
-//! A benchmark, not a test: it prints figures and ratios. Sibling benchmarks are subcommands.
+//! A benchmark, not a test: it prints figures and ratios. Sibling benchmarks are subcommands
+//! (`vbi bench sweep`, in `crate::sweep::bench`).
 
 use std::path::PathBuf;
 
@@ -31,6 +32,8 @@ pub struct BenchArgs {
 pub enum BenchCommand {
     /// Rust master (C ABI) vs monolithic RK4 vs the fmpy masters, per macro step (the default).
     Cosim(CosimBenchArgs),
+    /// The sweep target: 1130 exact moving-force passages against 0.2 s wall, and their accuracy.
+    Sweep(crate::sweep::bench::SweepBenchArgs),
 }
 
 #[derive(Args, Debug)]
@@ -64,6 +67,7 @@ pub struct CosimBenchArgs {
 pub fn run(a: BenchArgs) -> Result<()> {
     match a.command {
         Some(BenchCommand::Cosim(c)) => cosim(c),
+        Some(BenchCommand::Sweep(s)) => crate::sweep::bench::run(&s),
         None => cosim(a.cosim),
     }
 }

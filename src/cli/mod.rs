@@ -6,6 +6,7 @@ mod demo;
 mod fmu;
 mod simulate;
 mod study;
+mod sweep;
 
 use std::path::PathBuf;
 
@@ -41,8 +42,10 @@ pub enum Command {
     /// Studies: `vbi study step-size` (co-simulation error vs macro step, observed orders).
     Study(study::StudyArgs),
     /// Benchmarks: `vbi bench [cosim]`, cost per macro step of the Rust master (C ABI) vs
-    /// monolithic RK4 vs two fmpy masters, with the ratios.
+    /// monolithic RK4 vs two fmpy masters; `vbi bench sweep`, the sweep's passages.
     Bench(bench::BenchArgs),
+    /// Trains × speeds (× bridges): envelopes of deck deflection and acceleration, EN 1991-2 checks.
+    Sweep(sweep::SweepArgs),
 }
 
 /// Which vehicle model crosses the bridge.
@@ -263,5 +266,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Cosim(a) => cosim::run(a),
         Command::Study(a) => study::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Sweep(a) => sweep::run_cmd(a),
     }
 }

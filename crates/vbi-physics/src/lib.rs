@@ -7,7 +7,9 @@
 //! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`];
 //! [`VehicleParams`] and [`VehicleStepper`]; [`MovingForce`] and [`Motion`]; the FE beam
 //! [`FeBeam`] and its eigenmode form [`FeModes`]; the monolithic problems [`CoupledSystem`] and
-//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges).
+//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges); trains of axle
+//! loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force passages
+//! [`ExactPassage`] (peaks of deflection and acceleration for the sweeps).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
@@ -19,7 +21,10 @@ pub mod fe_beam;
 pub mod fe_coupled;
 pub mod fe_modal;
 pub mod moving_force;
+pub mod passage;
+pub mod passage_ode;
 pub mod sdof;
+pub mod train;
 pub mod vehicle;
 
 pub use bridge::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
@@ -28,4 +33,6 @@ pub use fe_beam::{FeBeam, FeDamping, FeOptions};
 pub use fe_coupled::FeCoupledSystem;
 pub use fe_modal::{FeModalStepper, FeModes};
 pub use moving_force::{Motion, MovingForce};
+pub use passage::{ExactPassage, PassageOptions, PassagePeaks, PassageWork};
+pub use train::{Axle, Train};
 pub use vehicle::{VehicleParams, VehicleStepper};
