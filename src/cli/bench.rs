@@ -28,6 +28,8 @@ pub struct BenchArgs {
 }
 
 /// The benchmarks.
+// Parsed once per process: the size of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 pub enum BenchCommand {
     /// Rust master (C ABI) vs monolithic RK4 vs the fmpy masters, per macro step (the default).
