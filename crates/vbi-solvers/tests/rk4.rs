@@ -29,7 +29,7 @@ fn max_error<P: OdeProblem>(
 #[test]
 fn one_step_is_the_stability_polynomial() {
     // Dahlquist: one RK4 step multiplies y by R(z) = 1 + z + z²/2 + z³/6 + z⁴/24, z = hλ.
-    for z in [-2.785, -1.0, -0.1, 0.5] {
+    for z in [-2.4, -1.0, -0.1, 0.5] {
         let grid = Grid::new(0.0, 1.0, 1.0).unwrap();
         let y = rk4::integrate(&Dahlquist { lambda: z }, &[1.0], &grid, 1, |_, _| {}).unwrap();
         let r = 1.0 + z + z * z / 2.0 + z.powi(3) / 6.0 + z.powi(4) / 24.0;
@@ -39,14 +39,13 @@ fn one_step_is_the_stability_polynomial() {
             y[0]
         );
     }
-    // The real stability interval ends near z = −2.785: inside it decays, outside it grows.
+    // Inside the real stability interval (it ends near z = −2.785) the solution decays; a step
+    // beyond the checked limit (2.7 with a 10 % margin on the estimated |λ|) is refused.
     let grid = Grid::new(0.0, 200.0, 1.0).unwrap();
-    let inside = rk4::integrate(&Dahlquist { lambda: -2.7 }, &[1.0], &grid, 1, |_, _| {}).unwrap();
-    let outside = rk4::integrate(&Dahlquist { lambda: -2.9 }, &[1.0], &grid, 1, |_, _| {}).unwrap();
-    assert!(
-        inside[0].abs() < 1e-3 && outside[0].abs() > 1e3,
-        "{inside:?} {outside:?}"
-    );
+    let inside = rk4::integrate(&Dahlquist { lambda: -2.4 }, &[1.0], &grid, 1, |_, _| {}).unwrap();
+    assert!(inside[0].abs() < 1e-3, "{inside:?}");
+    let e = rk4::integrate(&Dahlquist { lambda: -2.9 }, &[1.0], &grid, 1, |_, _| {}).unwrap_err();
+    assert!(e.to_string().contains("unstable"), "{e}");
 }
 
 #[test]
@@ -143,17 +142,23 @@ fn the_observer_sees_every_grid_point_once() {
     assert_eq!(ts.last().copied(), Some(1.0));
 }
 
+/// y' = y², y(0) = 1: y = 1/(1 − t) blows up at t = 1 (a stable step at the start).
+struct Blowup;
+
+impl OdeProblem for Blowup {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        dy[0] = y[0] * y[0];
+    }
+}
+
 #[test]
 fn bad_input_and_blow_up_are_errors() {
-    let grid = Grid::new(0.0, 1.0, 0.1).unwrap();
-    assert!(rk4::integrate(
-        &Dahlquist { lambda: -1.0 },
-        &[1.0, 2.0],
-        &grid,
-        1,
-        |_, _| {}
-    )
-    .is_err());
-    let e = rk4::integrate(&Dahlquist { lambda: 1e300 }, &[1.0], &grid, 1, |_, _| {}).unwrap_err();
+    let grid = Grid::new(0.0, 2.0, 0.1).unwrap();
+    let p = Dahlquist { lambda: -1.0 };
+    assert!(rk4::integrate(&p, &[1.0, 2.0], &grid, 1, |_, _| {}).is_err());
+    let e = rk4::integrate(&Blowup, &[1.0], &grid, 1, |_, _| {}).unwrap_err();
     assert!(e.to_string().contains("non-finite"), "{e}");
 }
