@@ -223,7 +223,13 @@ pub fn cosim_figure(
     reference: Option<&TimeSeries>,
 ) -> Figure {
     let (algorithm, p, h) = scheme;
-    let label = format!("co-simulation, {}, p = {p}, H = {h} s", algorithm.name());
+    let label = format!(
+        "co-simulation, {}, p = {p}, H = {} ms",
+        algorithm.name(),
+        crate::plot::format_tick(h * 1e3, 4)
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+    );
     let style = cosim_style(algorithm);
     let ref_label = match bridge {
         BridgeKind::Modal => "monolithic RK45 (reference)",

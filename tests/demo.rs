@@ -254,7 +254,7 @@ fn simulate_and_cosim_figures_say_what_they_show() {
         &co,
         &[
             "monolithic RK45 (reference)",
-            "co-simulation, jacobi, p = 1, H = 0.001 s",
+            "co-simulation, jacobi, p = 1, H = 1 ms",
         ],
     );
     let svg = std::fs::read_to_string(&co).unwrap();
