@@ -1,6 +1,8 @@
 //! The variable table of an FMU model: one row per variable, the single source of the XML, the
 //! documentation and the get/set checks.
 
+use vbi_core::{check_finite, check_non_negative, check_positive, Error, Result};
+
 /// FMI 2.0 base type of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VarType {
@@ -65,8 +67,55 @@ impl Initial {
     }
 }
 
+/// The rule a parameter value must satisfy (checked when it is set; errors name the variable).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Check {
+    /// Any finite value.
+    Finite,
+    /// Finite and > 0.
+    Positive,
+    /// Finite and ≥ 0.
+    NonNegative,
+    /// 0 ≤ v < 1 (a damping ratio).
+    Ratio,
+    /// Within the row's `min` and `max` (Integer parameters).
+    Bounds,
+}
+
+impl Check {
+    /// Checks `v` for the variable `var` (by this rule and the row's bounds).
+    pub fn check(self, var: &Variable, v: f64) -> Result<()> {
+        let name = var.name;
+        match self {
+            Check::Finite => check_finite(name, v),
+            Check::Positive => check_positive(name, v),
+            Check::NonNegative => check_non_negative(name, v),
+            Check::Ratio => {
+                check_non_negative(name, v)?;
+                if v >= 1.0 {
+                    return Err(Error::param(
+                        name,
+                        format!("must be below 1 (a damping ratio; 0.01 is 1 %), got {v}"),
+                    ));
+                }
+                Ok(())
+            }
+            Check::Bounds => {
+                let (lo, hi) = (var.min.unwrap_or(f64::MIN), var.max.unwrap_or(f64::MAX));
+                if (lo..=hi).contains(&v) {
+                    return Ok(());
+                }
+                Err(Error::param(
+                    name,
+                    format!("must be in {lo}..={hi}, got {v}"),
+                ))
+            }
+        }
+    }
+}
+
 /// One variable of a model.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Variable {
     /// Structured name, e.g. `contact.F`.
     pub name: &'static str,
@@ -87,6 +136,8 @@ pub struct Variable {
     pub description: &'static str,
     /// For outputs: the names of the inputs it depends on directly (ModelStructure `dependencies`).
     pub depends_on: &'static [&'static str],
+    /// For parameters: the rule a value must satisfy.
+    pub check: Check,
 }
 
 impl Variable {
@@ -111,6 +162,7 @@ impl Variable {
             max: None,
             description,
             depends_on: &[],
+            check: Check::Finite,
         }
     }
 
@@ -135,6 +187,7 @@ impl Variable {
             max: None,
             description,
             depends_on: &[],
+            check: Check::Finite,
         }
     }
 
@@ -159,6 +212,7 @@ impl Variable {
             max: None,
             description,
             depends_on,
+            check: Check::Finite,
         }
     }
 
@@ -169,9 +223,16 @@ impl Variable {
         self
     }
 
-    /// Makes it an Integer variable.
+    /// Makes it an Integer variable (checked against its bounds).
     pub const fn integer(mut self) -> Self {
         self.ty = VarType::Integer;
+        self.check = Check::Bounds;
+        self
+    }
+
+    /// Sets the rule of a parameter's values (builder style).
+    pub const fn checked(mut self, check: Check) -> Self {
+        self.check = check;
         self
     }
 }

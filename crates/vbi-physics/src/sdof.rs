@@ -8,6 +8,8 @@
 //! Both the modal bridge (one oscillator per mode) and the sprung-mass vehicle use it inside their
 //! FMUs, so that the FMUs' internal integration error stays far below any coupling error.
 
+use vbi_core::{Error, Result};
+
 /// Number of interpolation nodes of the forcing over one step.
 pub const NODES: usize = 4;
 
@@ -66,8 +68,12 @@ impl Oscillator {
             let w = d.sqrt();
             ((w * t).sin() / w, (w * t).cos())
         } else {
+            // Over-damped: from the two decaying exponentials e^{λ1 t}, e^{λ2 t} (λ1 = −a + w
+            // without cancellation), so that a large w t does not overflow sinh and cosh.
             let w = (-d).sqrt();
-            ((w * t).sinh() / w, (w * t).cosh())
+            let (l1, l2) = (-self.omega0_sq / (self.a + w), -(self.a + w));
+            let (e1, e2) = ((l1 * t).exp(), (l2 * t).exp());
+            return ((e1 - e2) / (2.0 * w), (l1 * e1 - l2 * e2) / (2.0 * w));
         };
         (e * s, e * (c - self.a * s))
     }
@@ -87,7 +93,35 @@ impl Oscillator {
         if d > 0.0 && d.sqrt() * h >= CLOSED_FORM_PHASE {
             return self.stepper_closed_form(h, d.sqrt());
         }
+        // Heavily over-damped (the high modes of an FE beam under Rayleigh damping): the two real
+        // decay rates in closed form, where quadrature would need thousands of panels.
+        if d < 0.0 && 2.0 * self.a * h > OVERDAMPED_PANELS {
+            let w = (-d).sqrt();
+            if w >= 0.25 * self.a {
+                return self.stepper_overdamped(h, w);
+            }
+        }
         self.stepper_quadrature(h)
+    }
+
+    /// The weights of an over-damped oscillator in closed form: g(t) = (e^{λ1 t} − e^{λ2 t})/(2w)
+    /// with λ1,2 = −a ± w, and ∫_0^h e^{λ(h−s)} (s/h)^k ds = h F_k(λh) ([`exp_moments`]).
+    fn stepper_overdamped(&self, h: f64, w: f64) -> Stepper {
+        let phi = self.free(h);
+        let (l1, l2) = (-self.omega0_sq / (self.a + w), -(self.a + w));
+        let (f1, f2) = (exp_moments(l1 * h), exp_moments(l2 * h));
+        let mut wx = [0.0; NODES];
+        let mut wv = [0.0; NODES];
+        for i in 0..NODES {
+            let c = lagrange_monomials(i);
+            for k in 0..NODES {
+                wx[i] += c[k] * (f1[k] - f2[k]);
+                wv[i] += c[k] * (l1 * f1[k] - l2 * f2[k]);
+            }
+            wx[i] *= h / (2.0 * w);
+            wv[i] *= h / (2.0 * w);
+        }
+        Stepper { h, phi, wx, wv }
     }
 
     /// The weights in closed form: with λ = −a + iω_d, g(t) = Im(e^{λt})/ω_d, and
@@ -147,6 +181,37 @@ impl Oscillator {
 /// ω_d h from which [`Oscillator::stepper`] uses the closed-form weights.
 const CLOSED_FORM_PHASE: f64 = 4.0;
 
+/// Quadrature panels (2 a h) beyond which an over-damped oscillator takes the closed-form weights.
+const OVERDAMPED_PANELS: f64 = 64.0;
+
+/// F_k(μ) = ∫_0^1 e^{μ(1−τ)} τ^k dτ, k = 0..NODES−1, for real μ: F_0 = (e^μ − 1)/μ,
+/// F_k = (k F_{k−1} − 1)/μ (stable upward for |μ| ≥ 4 > k), and the series
+/// F_k = Σ_m μ^m k!/(m+k+1)! below.
+fn exp_moments(mu: f64) -> [f64; NODES] {
+    let mut f = [0.0; NODES];
+    if mu.abs() >= 4.0 {
+        f[0] = mu.exp_m1() / mu;
+        for k in 1..NODES {
+            f[k] = (k as f64 * f[k - 1] - 1.0) / mu;
+        }
+        return f;
+    }
+    for (k, fk) in f.iter_mut().enumerate() {
+        let mut term = 1.0 / (k as f64 + 1.0);
+        let mut sum = term;
+        // |μ| < 4: the terms fall below 1e-17 of the sum within 40 of them.
+        for m in 0..60 {
+            term *= mu / (m + k + 2) as f64;
+            sum += term;
+            if term.abs() <= 1e-17 * sum.abs() {
+                break;
+            }
+        }
+        *fk = sum;
+    }
+    f
+}
+
 /// Monomial coefficients c_k of the Lagrange basis polynomial L_i(τ) = Σ c_k τ^k on the Gauss nodes.
 fn lagrange_monomials(i: usize) -> [f64; NODES] {
     let mut c = [0.0; NODES];
@@ -196,6 +261,50 @@ pub fn substeps(h: f64, hmax: f64) -> usize {
     }
 }
 
+/// Most work one step may take, in oscillator updates (one mode advanced over one sub-step under
+/// one contact; each sub-step also costs [`SUBSTEP_OVERHEAD`]). Every sub-step count derived
+/// from a step size, a contact speed or a stiffness is checked against it before the loop starts
+/// ([`bounded_substeps`]), so a step always returns: at 10–50 ns per update this is about a second
+/// of work (one mode under one contact: 5.5e6 sub-steps, an hour and a half at 1 ms; 1000 modes:
+/// 50 s at 1 ms).
+pub const MAX_STEP_WORK: f64 = 5.0e7;
+
+/// The cost of a sub-step beyond its oscillator updates, in the same units.
+pub const SUBSTEP_OVERHEAD: usize = 8;
+
+/// [`substeps`] of a step of length `h` with sub-steps of at most `hmax`, each costing `work`
+/// oscillator updates; an error when the step would cost more than [`MAX_STEP_WORK`] (or `h` or
+/// `hmax` is not a positive number), naming the step and `what` set the sub-step (a speed, a
+/// frequency).
+#[inline]
+pub fn bounded_substeps(
+    h: f64,
+    hmax: f64,
+    work: usize,
+    what: impl FnOnce() -> String,
+) -> Result<usize> {
+    let cost = (work + SUBSTEP_OVERHEAD) as f64;
+    // The common case first: a step that fits in one sub-step needs no division.
+    if h > 0.0 && h <= hmax * (1.0 + SUBSTEP_SLACK) && cost <= MAX_STEP_WORK {
+        return Ok(1);
+    }
+    if h > 0.0 && hmax > 0.0 && h / hmax * cost <= MAX_STEP_WORK {
+        return Ok(substeps(h, hmax));
+    }
+    Err(too_much_work(h, hmax, work, &what()))
+}
+
+#[cold]
+#[inline(never)]
+fn too_much_work(h: f64, hmax: f64, work: usize, what: &str) -> Error {
+    Error::Solver(format!(
+        "a step of {h:e} s needs {:.3e} sub-steps of at most {hmax:.3e} s ({what}), {work} \
+         oscillator update(s) each: more than the {MAX_STEP_WORK:e} allowed in one step (about a \
+         second of work); take shorter steps",
+        h / hmax
+    ))
+}
+
 /// Precomputed exact step of one [`Oscillator`] over a fixed length `h`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stepper {
@@ -228,8 +337,12 @@ impl Stepper {
 #[derive(Clone, Debug)]
 pub struct StepperCache {
     osc: Vec<Oscillator>,
-    /// (bits of h, one stepper per oscillator), most recently used last.
-    entries: Vec<(u64, Vec<Stepper>)>,
+    /// (bits of h, time of last use, one stepper per oscillator).
+    entries: Vec<(u64, u64, Vec<Stepper>)>,
+    /// Index of the entry used last.
+    last: usize,
+    /// Use counter (the time of [`StepperCache::entries`]).
+    clock: u64,
 }
 
 impl StepperCache {
@@ -240,6 +353,8 @@ impl StepperCache {
         StepperCache {
             osc,
             entries: Vec::new(),
+            last: 0,
+            clock: 0,
         }
     }
 
@@ -252,30 +367,34 @@ impl StepperCache {
     #[inline]
     pub fn get(&mut self, h: f64) -> &[Stepper] {
         let key = h.to_bits();
-        // The common case: the same step length as last time.
-        if self.entries.last().is_some_and(|(k, _)| *k == key) {
-            return &self.entries[self.entries.len() - 1].1;
+        // The common cases: the same step length as last time, or another cached one (the
+        // lengths of a regular grid differ by a few ulps from step to step).
+        if self.entries.get(self.last).is_some_and(|e| e.0 == key) {
+            return &self.entries[self.last].2;
         }
-        self.get_slow(key, h)
+        let i = match self.entries.iter().position(|e| e.0 == key) {
+            Some(i) => i,
+            None => self.build(key, h),
+        };
+        self.clock += 1;
+        self.entries[i].1 = self.clock;
+        self.last = i;
+        &self.entries[i].2
     }
 
+    /// A new step length, in place of the least recently used one when the cache is full;
+    /// returns its index.
     #[inline(never)]
-    fn get_slow(&mut self, key: u64, h: f64) -> &[Stepper] {
-        match self.entries.iter().rposition(|(k, _)| *k == key) {
-            Some(i) if i + 1 == self.entries.len() => {}
-            Some(i) => {
-                let e = self.entries.remove(i);
-                self.entries.push(e);
-            }
-            None => {
-                if self.entries.len() >= Self::CAPACITY {
-                    self.entries.remove(0);
-                }
-                self.entries
-                    .push((key, self.osc.iter().map(|o| o.stepper(h)).collect()));
-            }
+    fn build(&mut self, key: u64, h: f64) -> usize {
+        let steppers = self.osc.iter().map(|o| o.stepper(h)).collect();
+        if self.entries.len() < Self::CAPACITY {
+            self.entries.push((key, 0, steppers));
+            return self.entries.len() - 1;
         }
-        &self.entries[self.entries.len() - 1].1
+        let oldest = self.entries.iter().enumerate().min_by_key(|(_, e)| e.1);
+        let i = oldest.map_or(0, |(i, _)| i);
+        self.entries[i] = (key, 0, steppers);
+        i
     }
 }
 
@@ -420,6 +539,60 @@ mod tests {
                 assert!((p - lagrange(i, tau)).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn overdamped_closed_form_weights_match_the_quadrature_ones() {
+        for (w0, a, h) in [
+            (100.0, 200.0, 0.5),
+            (30.0, 500.0, 0.1),
+            (1.0e3, 4.0e4, 0.002),
+        ] {
+            let osc = Oscillator {
+                omega0_sq: w0 * w0,
+                a,
+            };
+            assert!(2.0 * a * h > OVERDAMPED_PANELS);
+            let w = (a * a - w0 * w0).sqrt();
+            let q = osc.stepper_quadrature(h);
+            let c = osc.stepper_overdamped(h, w);
+            assert_eq!(osc.stepper(h), c);
+            let sx = q.wx.iter().fold(0.0_f64, |m, w| m.max(w.abs()));
+            let sv = q.wv.iter().fold(0.0_f64, |m, w| m.max(w.abs()));
+            for i in 0..NODES {
+                assert!((q.wx[i] - c.wx[i]).abs() < 1e-10 * sx, "a {a} wx[{i}]");
+                assert!((q.wv[i] - c.wv[i]).abs() < 1e-10 * sv, "a {a} wv[{i}]");
+            }
+        }
+        // The series and the recurrence of the moments agree where both hold.
+        for mu in [-4.0, -3.9999, 4.0] {
+            let direct = exp_moments(mu);
+            let nudged = exp_moments(mu * (1.0 - 1e-12));
+            for k in 0..NODES {
+                assert!(
+                    (direct[k] - nudged[k]).abs() < 1e-10 * direct[k].abs(),
+                    "{mu} {k}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_hugely_overdamped_mode_steps_finite_and_settles_at_the_static_value() {
+        // ζ = 5000 at ω0 = 1e7 rad/s (a high FE mode under Rayleigh damping), h = 1 ms: e^{wh}
+        // would overflow sinh; the quadrature would need 2e5 panels.
+        let osc = Oscillator {
+            omega0_sq: 1e14,
+            a: 5e10,
+        };
+        let st = osc.stepper(1e-3);
+        let (mut x, mut v) = (0.0, 0.0);
+        for _ in 0..100 {
+            st.step(&mut x, &mut v, &[1e7; NODES]);
+            assert!(x.is_finite() && v.is_finite());
+        }
+        // The slow rate ω0²/(2a) = 1000/s: after 0.1 s the static value f/ω0² = 1e-7.
+        assert!((x - 1e-7).abs() < 1e-12, "{x}");
     }
 
     #[test]
