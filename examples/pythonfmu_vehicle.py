@@ -12,7 +12,7 @@ and couple it with our Bridge:
 A pythonfmu binary expects its host to provide libpython; `vbi` finds it (VBI_LIBPYTHON, the
 FMU's resources/, or the python3 on PATH) and says which one it loaded.
 
-Ports (the Vehicle contract, DESIGN.md §2): inputs contact.w, contact.v (bridge deflection and
+Ports (the Vehicle contract, docs/design.md §2): inputs contact.w, contact.v (bridge deflection and
 its total time derivative at the contact, downward positive); outputs contact.F (force on the
 bridge, downward), contact.x, contact.vx (contact position and speed), u (body displacement
 from static equilibrium) and a (body acceleration); parameters M, k, c, v, x0, g.

@@ -116,7 +116,7 @@ contact.x = x0 + v t,   contact.vx = v</pre>\
              <pre>contact.F = P,   contact.x = x0 + v t,   contact.vx = v</pre>"
         }
         ModelKind::RailCar => {
-            "<p>A two-level-suspension rail vehicle in the vertical plane (DESIGN.md &sect;1, 10 DOF): body \
+            "<p>A two-level-suspension rail vehicle in the vertical plane (docs/design.md &sect;1, 10 DOF): body \
              bounce z_c and pitch &theta;_c, two bogies (i = 1 at s = +L_c, 2 at &minus;L_c) with bounce and pitch, \
              four wheelsets k at s_k = +L_c+L_t, +L_c&minus;L_t, &minus;L_c+L_t, &minus;L_c&minus;L_t. Displacements \
              downward from the static equilibrium on rigid track, pitch positive with the front down; stiffness \
@@ -230,7 +230,7 @@ pub fn build_fmus_of(kinds: &[ModelKind], out_dir: &Path) -> Result<Vec<PathBuf>
     kinds.iter().map(|&k| build_fmu(k, &so, out_dir)).collect()
 }
 
-/// The FMUs of `vbi fmu build --contacts K`: the three of DESIGN.md §2 and, for K > 1, the Bridge
+/// The FMUs of `vbi fmu build --contacts K`: the three of docs/design.md §2 and, for K > 1, the Bridge
 /// with K contacts (`Bridge<K>.fmu`); an error naming `--contacts` outside 1..=64.
 pub fn fmu_set(contacts: usize) -> Result<Vec<ModelKind>> {
     let c = Contacts::new(contacts).map_err(|_| {

@@ -41,7 +41,7 @@ pub const SEED_SPEEDS_KMH: [f64; 3] = [5.0, 60.0, 160.0];
 ///   "g": 9.81, "speed_kmh": 160, "x0": 0, "P": null }
 /// ```
 /// Every field is optional (missing ones take the seed's values); unknown fields are errors.
-/// `--vehicle railcar` reads `"railcar": {"M_c": …, "L_t": …}` (DESIGN.md's coach by default),
+/// `--vehicle railcar` reads `"railcar": {"M_c": …, "L_t": …}` (docs/design.md's coach by default),
 /// `"cars"` (1) and `"car_length"` (25 m between the front wheelsets of consecutive cars).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -59,7 +59,7 @@ pub struct Scenario {
     /// Amplitude of the moving force (N); default M g.
     #[serde(rename = "P")]
     pub force: Option<f64>,
-    /// The RailCar of `--vehicle railcar` (DESIGN.md §1).
+    /// The RailCar of `--vehicle railcar` (docs/design.md §1).
     pub railcar: RailCarParams,
     /// Cars of a RailCar train (`--cars`).
     pub cars: usize,

@@ -61,7 +61,7 @@ pub enum VehicleKind {
     Oscillator,
     /// Moving concentrated force.
     Force,
-    /// The 10-DOF RailCar (DESIGN.md §1), a train of the scenario's `cars` of them.
+    /// The 10-DOF RailCar (docs/design.md §1), a train of the scenario's `cars` of them.
     RailCar,
 }
 

@@ -79,7 +79,7 @@ fn build_with_contacts_writes_a_k_contact_bridge_next_to_the_three_fmus() {
             "binaries/linux64/Vehicle.so"
         )
     );
-    // Without --contacts (K = 1) only the four of DESIGN.md §2 (RailCar.fmu included).
+    // Without --contacts (K = 1) only the four of docs/design.md §2 (RailCar.fmu included).
     let one = tempfile::tempdir().unwrap();
     let out = vbi(&["fmu", "build", "--out", one.path().to_str().unwrap()]);
     assert!(out.status.success());

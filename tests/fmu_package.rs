@@ -1,4 +1,4 @@
-//! `fmu_build::build_fmus` writes the four deflate zips of DESIGN.md §2 (no ZIP64) with the checked-in XML, the
+//! `fmu_build::build_fmus` writes the four deflate zips of docs/design.md §2 (no ZIP64) with the checked-in XML, the
 //! cdylib under binaries/linux64/<id>.so and a documentation page listing every variable.
 
 use std::io::Read;

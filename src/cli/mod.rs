@@ -41,7 +41,8 @@ pub enum Command {
     Cosim(cosim::CosimArgs),
     /// Studies: `vbi study step-size` (co-simulation error vs macro step, observed orders).
     Study(study::StudyArgs),
-    /// Cost per macro step: Rust master (C ABI) vs monolithic RK4 vs the fmpy master; ratios.
+    /// Benchmarks: `vbi bench [cosim]`, cost per macro step of the Rust master (C ABI) vs
+    /// monolithic RK4 vs two fmpy masters; `vbi bench sweep`, the sweep's passages.
     Bench(bench::BenchArgs),
     /// Trains × speeds (× bridges): envelopes of deck deflection and acceleration, EN 1991-2 checks.
     Sweep(sweep::SweepArgs),
@@ -54,7 +55,7 @@ pub enum VehicleArg {
     Oscillator,
     /// Moving concentrated force P = M g.
     Force,
-    /// The 10-DOF RailCar of DESIGN.md §1 (four wheelsets with stiff unilateral contact;
+    /// The 10-DOF RailCar of docs/design.md §1 (four wheelsets with stiff unilateral contact;
     /// `--cars N` for a train).
     Railcar,
 }

@@ -53,7 +53,7 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    /// The FMUs of DESIGN.md §2 (the one-contact Bridge).
+    /// The FMUs of docs/design.md §2 (the one-contact Bridge).
     pub const ALL: [ModelKind; 4] = [
         ModelKind::Bridge(Contacts::ONE),
         ModelKind::Vehicle,

@@ -121,7 +121,7 @@ const W2: [Variable; 5] = wheelset!(2, 110, 111, 210, 211, 212);
 const W3: [Variable; 5] = wheelset!(3, 120, 121, 220, 221, 222);
 const W4: [Variable; 5] = wheelset!(4, 130, 131, 230, 231, 232);
 
-/// Parameters (DESIGN.md §2), the four wheelsets' inputs, then the outputs.
+/// Parameters (docs/design.md §2), the four wheelsets' inputs, then the outputs.
 pub static VARIABLES: [Variable; 48] = {
     let p = [
         Variable::param("M_c", VR_M_C, "kg", D.m_c, "Body mass").checked(Check::Positive),
@@ -441,7 +441,7 @@ impl Default for TableModel<RailCarGlue> {
 }
 
 impl TableModel<RailCarGlue> {
-    /// A fresh RailCar with the table's defaults (DESIGN.md's coach at 160 km/h).
+    /// A fresh RailCar with the table's defaults (docs/design.md's coach at 160 km/h).
     pub fn new() -> Self {
         TableModel::from_table(Table(&VARIABLES)).expect("the default RailCar is valid")
     }

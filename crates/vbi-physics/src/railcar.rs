@@ -1,4 +1,4 @@
-//! The RailCar (DESIGN.md §1): a two-level-suspension rail vehicle in the vertical plane, 10 DOF.
+//! The RailCar (docs/design.md §1): a two-level-suspension rail vehicle in the vertical plane, 10 DOF.
 //!
 //! DOFs, all downward from the static equilibrium on rigid track (pitch positive when the front
 //! goes down): `d = [z_c, θ_c, z_b1, θ_b1, z_b2, θ_b2, z_w1, z_w2, z_w3, z_w4]`. Bogie i is at
@@ -39,7 +39,7 @@ pub type CarMatrix = SMatrix<f64, N_DOF, N_DOF>;
 pub type CarVector = SVector<f64, N_DOF>;
 
 /// RailCar parameters (SI; all stiffness and damping values per bogie and per wheelset, both
-/// sides of the car together). JSON names as in DESIGN.md: `M_c`, `J_c`, `M_b`, `J_b`, `M_w`,
+/// sides of the car together). JSON names as in docs/design.md: `M_c`, `J_c`, `M_b`, `J_b`, `M_w`,
 /// `k1`, `c1`, `k2`, `c2`, `L_c`, `L_t`, `k_h`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -84,7 +84,7 @@ impl Default for RailCarParams {
 }
 
 impl RailCarParams {
-    /// DESIGN.md §1: a passenger coach (Hindawi Shock and Vibration 2019, "Formulation of a
+    /// docs/design.md §1: a passenger coach (Hindawi Shock and Vibration 2019, "Formulation of a
     /// linearized model for vehicle–track interactions", Table 1, per-side values doubled).
     pub const DEFAULT: RailCarParams = RailCarParams {
         m_c: 34_500.0,
@@ -296,7 +296,7 @@ mod tests {
             0.0, 1.0, p.l_c, 1.0, -p.l_c, 1.0, s[0], s[1], s[2], s[3],
         ]);
         assert!((k * pitch).amax() < 1e-6 * k.amax());
-        // The equations of DESIGN.md from the forces: with only z_c displaced, the bogies feel
+        // The equations of docs/design.md from the forces: with only z_c displaced, the bogies feel
         // +k2 each and the body −2 k2.
         let mut d = CarVector::zeros();
         d[0] = 1e-3;

@@ -1,7 +1,7 @@
 //! Trains of moving axle loads: validated axle lists, JSON train files and the built-in HSLM-A1…A10.
 //!
 //! A [`Train`] is a list of [`Axle`]s: axle j is `d` metres behind the first axle and carries the
-//! load `P` (N); at speed v it is at x0 + v t − d_j (DESIGN.md §1, "Trains of moving forces"). The
+//! load `P` (N); at speed v it is at x0 + v t − d_j (docs/design.md §1, "Trains of moving forces"). The
 //! type is plain data (public fields) so that any model can consume it as (offset, load) pairs.
 //!
 //! Train files (JSON, SI units: d in m, P in N), one train per file in either form
