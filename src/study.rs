@@ -27,6 +27,10 @@ pub struct StudyRow {
     /// Observed order against the previous (larger) H of the same scheme, whole run / on span.
     pub order: Option<f64>,
     pub order_on_span: Option<f64>,
+    /// Losses of wheel–rail contact over the run, where the system records them (`*lift_offs`
+    /// columns: the RailCar); a co-simulation whose monolithic reference keeps contact and that
+    /// loses it is unstable (the stiff contact's oscillation outgrew the static wheel load).
+    pub lift_offs: Option<usize>,
 }
 
 impl StudyRow {
@@ -104,6 +108,7 @@ pub fn run(
                 on_span,
                 order,
                 order_on_span,
+                lift_offs: lift_offs_of(&res),
             });
             tick();
         }
@@ -116,15 +121,24 @@ pub fn run(
     Ok(rows)
 }
 
+/// The run's recorded losses of contact, None when the system records none.
+fn lift_offs_of(res: &CosimResult) -> Option<usize> {
+    res.columns
+        .iter()
+        .any(|c| c.ends_with("lift_offs"))
+        .then(|| crate::cosim::recorded_lift_offs(res).0)
+}
+
 fn opt(q: Option<f64>) -> String {
     q.map_or("-".into(), |q| format!("{q:.2}"))
 }
 
 /// The table as text.
 pub fn table(rows: &[StudyRow]) -> String {
+    let lifts = rows.iter().any(|r| r.lift_offs.is_some());
     let mut s = String::new();
     s.push_str(&format!(
-        "{:<16} {:>9} {:>11} {:>10} {:>11} {:>10} {:>10} {:>6} {:>10} {:>6}\n",
+        "{:<16} {:>9} {:>11} {:>10} {:>11} {:>10} {:>10} {:>6} {:>10} {:>6}{}\n",
         "scheme",
         "H (ms)",
         "err w_mid",
@@ -134,11 +148,17 @@ pub fn table(rows: &[StudyRow]) -> String {
         "rel",
         "order",
         "rel span",
-        "order"
+        "order",
+        if lifts { "  lift-offs" } else { "" }
     ));
     for r in rows {
+        let l = match (lifts, r.lift_offs) {
+            (true, Some(n)) => format!(" {n:>10}"),
+            (true, None) => format!(" {:>10}", "-"),
+            _ => String::new(),
+        };
         s.push_str(&format!(
-            "{:<16} {:>9.4} {:>11.3e} {:>10.3e} {:>11.3e} {:>10.3e} {:>10.3e} {:>6} {:>10.3e} {:>6}\n",
+            "{:<16} {:>9.4} {:>11.3e} {:>10.3e} {:>11.3e} {:>10.3e} {:>10.3e} {:>6} {:>10.3e} {:>6}{l}\n",
             r.scheme(),
             r.h * 1e3,
             r.all.err_w_mid,
@@ -162,14 +182,14 @@ pub fn write_csv(rows: &[StudyRow], path: &Path) -> Result<()> {
     let io = |e| Error::io(format!("writing {}", path.display()), e);
     writeln!(
         w,
-        "algorithm,extrapolation,H,err_w_mid,peak_w_mid,err_u,peak_u,rel,order,rel_on_span,order_on_span"
+        "algorithm,extrapolation,H,err_w_mid,peak_w_mid,err_u,peak_u,rel,order,rel_on_span,order_on_span,lift_offs"
     )
     .map_err(io)?;
     let o = |q: Option<f64>| q.map_or(String::new(), |q| format!("{q:.4}"));
     for r in rows {
         writeln!(
             w,
-            "{},{},{:.9e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{:.6e},{}",
+            "{},{},{:.9e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{:.6e},{},{}",
             r.algorithm.name(),
             r.extrapolation,
             r.h,
@@ -180,7 +200,8 @@ pub fn write_csv(rows: &[StudyRow], path: &Path) -> Result<()> {
             r.all.rel(),
             o(r.order),
             r.on_span.rel(),
-            o(r.order_on_span)
+            o(r.order_on_span),
+            r.lift_offs.map_or(String::new(), |n| n.to_string())
         )
         .map_err(io)?;
     }

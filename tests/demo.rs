@@ -284,6 +284,7 @@ fn the_step_size_plot_ignores_infinite_errors() {
         on_span: Comparison::default(),
         order: None,
         order_on_span: None,
+        lift_offs: None,
     };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("step_size.svg");

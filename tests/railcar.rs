@@ -135,6 +135,49 @@ fn the_stiff_contact_breaks_explicit_coupling_at_two_milliseconds() {
 }
 
 #[test]
+fn the_step_size_study_counts_the_lift_offs_that_mark_instability() {
+    // The monolithic car keeps contact at 160 km/h, so a lift-off in the co-simulation is the
+    // coupling's instability. Measured (vbi study step-size --vehicle railcar, README): Gauss-
+    // Seidel p = 0 (vehicle first) keeps contact up to H = 4 ms, Jacobi p = 0 only up to
+    // 0.6 ms (38 lift-offs at 0.7 ms, 209 at 1 ms).
+    let sc = railcar(1, 1);
+    let grid = macro_grid(&sc, 1e-3, None).unwrap();
+    let (spec, _) = builtin_system(
+        &sc,
+        VehicleKind::RailCar,
+        BridgeKind::Modal,
+        Some(fmus()),
+        None,
+        grid.t_end(),
+    )
+    .unwrap();
+    let case =
+        vbi_cosim::cosim::ReferenceCase::of_scenario(&sc, VehicleKind::RailCar, BridgeKind::Modal);
+    let schemes = [(Algorithm::GaussSeidel, 0), (Algorithm::Jacobi, 0)];
+    let rows =
+        vbi_cosim::study::run(&case, &spec, &[2e-3, 1e-3], &schemes, None, None, || {}).unwrap();
+    let lifts = |a: Algorithm, h: f64| {
+        rows.iter()
+            .find(|r| r.algorithm == a && (r.h - h).abs() < 1e-5)
+            .and_then(|r| r.lift_offs)
+            .unwrap()
+    };
+    assert_eq!(lifts(Algorithm::GaussSeidel, 2e-3), 0);
+    assert_eq!(lifts(Algorithm::GaussSeidel, 1e-3), 0);
+    assert!(lifts(Algorithm::Jacobi, 1e-3) > 10, "{rows:?}");
+    let table = vbi_cosim::study::table(&rows);
+    assert!(
+        table.lines().next().unwrap().ends_with("lift-offs"),
+        "{table}"
+    );
+    let dir = cfmu::scratch("railcar_study");
+    vbi_cosim::study::write_csv(&rows, &dir.join("s.csv")).unwrap();
+    let csv = std::fs::read_to_string(dir.join("s.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",lift_offs"));
+    assert!(csv.lines().nth(1).unwrap().ends_with(",0"), "{csv}");
+}
+
+#[test]
 fn a_train_of_two_cars_co_simulates_with_one_fmu_per_car() {
     // Two RailCar instances on an 8-contact Bridge, 3 modes. Measured: 3.8e-5 of the peak, with
     // the lift-offs at the span exit (6; the monolithic run has 5 of them).
