@@ -149,14 +149,26 @@ impl ModalState {
 /// bits are `keys` (a new force alone needs no sine or cosine).
 #[derive(Clone, Debug, Default)]
 struct ShapeCache {
-    keys: Vec<Option<[u64; 3]>>,
+    /// The key of each contact's path ([`OFF_SPAN`] off the span, [`UNSET`] before the first).
+    keys: Vec<[u64; 3]>,
     /// p[n K + j]: mode n at contact j (the contacts of one mode side by side).
     p: Vec<[f64; 4]>,
+}
+
+impl ShapeCache {
+    /// The shapes of mode index `n` at the `k` contacts.
+    #[inline(always)]
+    fn mode(&self, n: usize, k: usize) -> &[[f64; 4]] {
+        &self.p[n * k..n * k + k]
+    }
 }
 
 /// The key of a contact off the span: its shapes are zero wherever it is (no finite path has
 /// these bits).
 const OFF_SPAN: [u64; 3] = [u64::MAX; 3];
+/// The key of a contact whose shapes are not computed yet (a NaN pattern, as [`OFF_SPAN`], that
+/// no path's key has).
+const UNSET: [u64; 3] = [u64::MAX - 1; 3];
 
 /// The constants of one mode in its equation and at midspan.
 #[derive(Clone, Copy, Debug)]
@@ -167,6 +179,19 @@ struct Mode {
     r: f64,
     /// φ_n(L/2).
     phi_mid: f64,
+}
+
+impl Mode {
+    /// q̈_n from q_n, q̇_n and the modal load `lf` Σ_j F_j φ_n(x_j), with `p` the shapes of this
+    /// mode at the contacts of `paths`.
+    #[inline(always)]
+    fn acceleration(&self, q: f64, qd: f64, lf: f64, paths: &[ContactPath], p: &[[f64; 4]]) -> f64 {
+        let mut g = 0.0;
+        for (path, pj) in paths.iter().zip(p) {
+            g += lf * path.f[0] * pj[0];
+        }
+        g - self.r * qd - self.w2 * q
+    }
 }
 
 /// Exact modal dynamics: N sine modes advanced by [`ModalStepper`].
@@ -207,17 +232,20 @@ impl ModalDynamics {
     #[inline(always)]
     fn shapes_along(&self, paths: &[ContactPath]) -> RefMut<'_, ShapeCache> {
         let mut c = self.shapes.borrow_mut();
-        if c.keys.len() != paths.len() {
-            self.resize_shapes(&mut c, paths.len());
+        let k = paths.len();
+        if c.keys.len() != k {
+            self.resize_shapes(&mut c, k);
         }
-        for (j, path) in paths.iter().enumerate() {
-            let key = if self.bridge.on_span(path.x[0]) {
+        let ShapeCache { keys, p } = &mut *c;
+        for (j, (path, key)) in paths.iter().zip(keys.iter_mut()).enumerate() {
+            let now = if self.bridge.on_span(path.x[0]) {
                 path.x.map(f64::to_bits)
             } else {
                 OFF_SPAN
             };
-            if c.keys[j] != Some(key) {
-                self.fill_shapes(&mut c, j, path, key);
+            if *key != now {
+                self.fill_shapes(p, k, j, path);
+                *key = now;
             }
         }
         c
@@ -226,36 +254,16 @@ impl ModalDynamics {
     /// A cache for `k` contacts, all to be computed.
     #[cold]
     fn resize_shapes(&self, c: &mut ShapeCache, k: usize) {
-        c.keys = vec![None; k];
+        c.keys = vec![UNSET; k];
         c.p = vec![[0.0; 4]; k * self.bridge.n_modes()];
     }
 
-    /// The shapes of every mode along `path` as contact `j` of the cache.
+    /// The shapes of every mode along `path` as contact `j` of `k` in `p`.
     #[inline(never)]
-    fn fill_shapes(&self, c: &mut ShapeCache, j: usize, path: &ContactPath, key: [u64; 3]) {
-        let k = c.keys.len();
-        for (n, p) in c.p[j..].iter_mut().step_by(k).enumerate() {
-            *p = along(self.bridge.shape_derivatives(n + 1, path.x[0]), &path.x);
+    fn fill_shapes(&self, p: &mut [[f64; 4]], k: usize, j: usize, path: &ContactPath) {
+        for (n, pn) in p[j..].iter_mut().step_by(k).enumerate() {
+            *pn = along(self.bridge.shape_derivatives(n + 1, path.x[0]), &path.x);
         }
-        c.keys[j] = Some(key);
-    }
-
-    /// q̈_n of mode index `n` under the forces of `paths`, with `p` the shapes of mode n at
-    /// the contacts.
-    #[inline(always)]
-    fn modal_acceleration(
-        &self,
-        m: &Mode,
-        q: (f64, f64),
-        paths: &[ContactPath],
-        p: &[[f64; 4]],
-    ) -> f64 {
-        let lf = self.bridge.load_factor();
-        let mut g = 0.0;
-        for (path, pj) in paths.iter().zip(p) {
-            g += lf * path.f[0] * pj[0];
-        }
-        g - m.r * q.1 - m.w2 * q.0
     }
 }
 
@@ -267,27 +275,26 @@ impl BridgeDynamics for ModalDynamics {
     #[inline]
     fn values(&self, paths: &[ContactPath], contact: &mut [f64]) -> [f64; 3] {
         let c = self.shapes_along(paths);
-        let k = paths.len();
+        let (k, lf) = (paths.len(), self.bridge.load_factor());
         let (q, qd) = (&self.s.q[..], &self.s.qd[..]);
         let mut mid = [0.0; 3];
-        for (n, m) in self.modes.iter().enumerate() {
-            let q2 = self.modal_acceleration(m, (q[n], qd[n]), paths, &c.p[n * k..n * k + k]);
-            mid[0] += q[n] * m.phi_mid;
-            mid[1] += qd[n] * m.phi_mid;
+        for (n, ((m, &qn), &qdn)) in self.modes.iter().zip(q).zip(qd).enumerate() {
+            let q2 = m.acceleration(qn, qdn, lf, paths, c.mode(n, k));
+            mid[0] += qn * m.phi_mid;
+            mid[1] += qdn * m.phi_mid;
             mid[2] += q2 * m.phi_mid;
         }
-        for (j, path) in paths.iter().enumerate() {
+        for (j, (path, out)) in paths.iter().zip(contact.chunks_exact_mut(2)).enumerate() {
             let (mut w, mut v) = (0.0, 0.0);
             if self.bridge.on_span(path.x[0]) {
-                for n in 0..q.len() {
-                    let p = &c.p[n * k + j];
-                    w += q[n] * p[0];
-                    v += qd[n] * p[0];
-                    v += q[n] * p[1];
+                for ((&qn, &qdn), p) in q.iter().zip(qd).zip(c.p[j..].iter().step_by(k)) {
+                    w += qn * p[0];
+                    v += qdn * p[0];
+                    v += qn * p[1];
                 }
             }
-            contact[2 * j] = w;
-            contact[2 * j + 1] = v;
+            out[0] = w;
+            out[1] = v;
         }
         mid
     }
@@ -295,12 +302,10 @@ impl BridgeDynamics for ModalDynamics {
     #[inline]
     fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
         let c = self.shapes_along(paths);
-        let k = paths.len();
-        let (q, qd) = (&self.s.q[..], &self.s.qd[..]);
+        let (k, lf) = (paths.len(), self.bridge.load_factor());
         let mut a = 0.0;
-        for (n, m) in self.modes.iter().enumerate() {
-            a += self.modal_acceleration(m, (q[n], qd[n]), paths, &c.p[n * k..n * k + k])
-                * m.phi_mid;
+        for (n, ((m, &qn), &qdn)) in self.modes.iter().zip(&self.s.q).zip(&self.s.qd).enumerate() {
+            a += m.acceleration(qn, qdn, lf, paths, c.mode(n, k)) * m.phi_mid;
         }
         a
     }
