@@ -349,7 +349,7 @@ impl BridgeGlue {
 #[inline(always)]
 fn path_of(i: &[InputPoly]) -> ContactPath {
     let (f, x, vx) = (&i[0], &i[1], &i[2]);
-    let xs = if x.d1.is_some() || x.d2.is_some() {
+    let xs = if x.has_derivatives() {
         [x.value, x.d1_or0(), x.d2_or0()]
     } else {
         [x.value, vx.value, vx.d1_or0()]
@@ -433,7 +433,7 @@ impl Glue for BridgeGlue {
     fn advance_inputs(&mut self, inputs: &mut [InputPoly], h: f64) {
         let s = self.scratch.get_mut();
         for (i, path) in inputs.chunks_exact_mut(3).zip(&s.paths) {
-            if i[1].d1.is_none() && i[1].d2.is_none() {
+            if !i[1].has_derivatives() {
                 i[1].value = path.load(h).x;
             } else {
                 i[1].advance(h);

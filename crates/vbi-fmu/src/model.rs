@@ -13,11 +13,16 @@ use crate::variables::Table;
 use vbi_core::{Error, Result};
 
 /// One input's value and its optional first and second time derivatives at the step start.
+///
+/// An absent derivative is held as 0 (with its bit clear in `set`), so the polynomial is read
+/// without a branch.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InputPoly {
     pub value: f64,
-    pub d1: Option<f64>,
-    pub d2: Option<f64>,
+    /// The first and second derivatives (0 where not set).
+    d: [f64; 2],
+    /// Which derivatives are set: bit 0 the first, bit 1 the second.
+    set: u8,
     /// A derivative was set at the current communication point (since the last step).
     pub fresh: bool,
 }
@@ -26,8 +31,8 @@ impl InputPoly {
     pub const fn new(value: f64) -> Self {
         InputPoly {
             value,
-            d1: None,
-            d2: None,
+            d: [0.0; 2],
+            set: 0,
             fresh: false,
         }
     }
@@ -37,12 +42,11 @@ impl InputPoly {
     /// True when the polynomial changed (a new value or reset derivatives).
     #[inline]
     pub fn set(&mut self, v: f64) -> bool {
-        let reset = !self.fresh && (self.d1.is_some() || self.d2.is_some());
+        let reset = !self.fresh && self.set != 0;
         let changed = reset || self.value.to_bits() != v.to_bits();
         self.value = v;
-        if !self.fresh {
-            self.d1 = None;
-            self.d2 = None;
+        if reset {
+            (self.d, self.set) = ([0.0; 2], 0);
         }
         changed
     }
@@ -50,30 +54,49 @@ impl InputPoly {
     #[inline]
     pub fn set_derivative(&mut self, order: i32, v: f64) -> Result<()> {
         match order {
-            1 => self.d1 = Some(v),
-            2 => self.d2 = Some(v),
+            1 | 2 => {
+                let i = order as usize - 1;
+                self.d[i] = v;
+                self.set |= 1 << i;
+            }
             _ => return Err(bad_order(order)),
         }
         self.fresh = true;
         Ok(())
     }
-    pub fn d1_or0(&self) -> f64 {
-        self.d1.unwrap_or(0.0)
+    /// True when a derivative of either order is set.
+    #[inline]
+    pub fn has_derivatives(&self) -> bool {
+        self.set != 0
     }
+    /// The first derivative, if set.
+    pub fn d1(&self) -> Option<f64> {
+        (self.set & 1 != 0).then_some(self.d[0])
+    }
+    /// The second derivative, if set.
+    pub fn d2(&self) -> Option<f64> {
+        (self.set & 2 != 0).then_some(self.d[1])
+    }
+    #[inline]
+    pub fn d1_or0(&self) -> f64 {
+        self.d[0]
+    }
+    #[inline]
     pub fn d2_or0(&self) -> f64 {
-        self.d2.unwrap_or(0.0)
+        self.d[1]
     }
     /// Value at τ into the step.
+    #[inline]
     pub fn at(&self, tau: f64) -> f64 {
-        self.value + self.d1_or0() * tau + 0.5 * self.d2_or0() * tau * tau
+        self.value + self.d[0] * tau + 0.5 * self.d[1] * tau * tau
     }
     /// Moves the expansion point to the end of a step of length `h`.
     #[inline]
     pub fn advance(&mut self, h: f64) {
-        if self.d1.is_some() || self.d2.is_some() {
+        if self.set != 0 {
             self.value = self.at(h);
-            if let Some(d1) = self.d1 {
-                self.d1 = Some(d1 + self.d2_or0() * h);
+            if self.set & 1 != 0 {
+                self.d[0] += self.d[1] * h;
             }
         }
         self.fresh = false;
@@ -82,21 +105,24 @@ impl InputPoly {
     /// always finite).
     pub fn pack(&self, out: &mut Vec<f64>) {
         out.push(self.value);
-        out.push(self.d1.unwrap_or(f64::NAN));
-        out.push(self.d2.unwrap_or(f64::NAN));
+        out.push(self.d1().unwrap_or(f64::NAN));
+        out.push(self.d2().unwrap_or(f64::NAN));
         out.push(if self.fresh { 1.0 } else { 0.0 });
     }
     pub fn unpack(r: &[f64]) -> Result<Self> {
-        let opt = |x: f64| if x.is_nan() { None } else { Some(x) };
         if r.len() != Self::PACKED || !r[0].is_finite() || !(r[3] == 0.0 || r[3] == 1.0) {
             return Err(Error::Fmi("corrupt input in FMU state".into()));
         }
-        Ok(InputPoly {
-            value: r[0],
-            d1: opt(r[1]),
-            d2: opt(r[2]),
-            fresh: r[3] == 1.0,
-        })
+        let mut p = InputPoly::new(r[0]);
+        for (order, &d) in [1, 2].iter().zip(&r[1..3]) {
+            if d.is_finite() {
+                p.set_derivative(*order, d)?;
+            } else if !d.is_nan() {
+                return Err(Error::Fmi("corrupt input in FMU state".into()));
+            }
+        }
+        p.fresh = r[3] == 1.0;
+        Ok(p)
     }
 }
 
@@ -267,8 +293,8 @@ mod tests {
         assert_eq!(p.at(0.5), 1.0 + 1.0 + 0.5);
         p.advance(0.5);
         assert_eq!(p.value, 2.5);
-        assert_eq!(p.d1, Some(4.0));
-        assert_eq!(p.d2, Some(4.0));
+        assert_eq!(p.d1(), Some(4.0));
+        assert_eq!(p.d2(), Some(4.0));
         assert!(!p.fresh);
         // A value at a later communication point resets derivatives from an earlier one ...
         p.set(7.0);
@@ -276,7 +302,7 @@ mod tests {
         // ... but not those set at the current point, whatever the order of the calls.
         p.set_derivative(1, 3.0).unwrap();
         p.set(8.0);
-        assert_eq!((p.value, p.d1), (8.0, Some(3.0)));
+        assert_eq!((p.value, p.d1()), (8.0, Some(3.0)));
         assert!(p.set_derivative(3, 1.0).is_err());
         let mut v = Vec::new();
         p.pack(&mut v);
