@@ -36,6 +36,8 @@ const INDEX_BITS: u32 = (1 << 30) - 1;
 /// The kind bits of [`Slot::Output`]: `packed ^ OUTPUT_BITS` is the index of an output and
 /// at least 2^30 for any other slot.
 const OUTPUT_BITS: u32 = 3 << 30;
+/// The kind bits of [`Slot::Input`] (as [`OUTPUT_BITS`] for the inputs).
+const INPUT_BITS: u32 = 2 << 30;
 
 impl Slot {
     /// Packed into a `u32`: the kind in the two top bits, the index below.
@@ -179,6 +181,12 @@ impl Layout {
     #[inline]
     fn packed_slot(&self, vr: u32) -> u32 {
         self.slots.get(vr as usize).copied().unwrap_or(NO_SLOT)
+    }
+
+    /// The index of input `vr` among the inputs, and at least 2^30 when `vr` is not an input.
+    #[inline]
+    fn input_index(&self, vr: u32) -> usize {
+        (self.packed_slot(vr) ^ INPUT_BITS) as usize
     }
 }
 
@@ -512,17 +520,20 @@ impl<G: Glue> Model for TableModel<G> {
         }
     }
 
+    /// All or nothing: the value references are checked first, then the values set.
     #[inline]
-    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> bool {
+        let n = self.inputs.len();
+        if !vrs.iter().all(|&vr| self.layout.input_index(vr) < n) {
+            return false;
+        }
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let Some(Slot::Input(i)) = self.layout.slot(vr) else {
-                return Err(not_input(vr));
-            };
+            let i = self.layout.input_index(vr);
             if self.inputs[i].set(v) {
                 self.input_changed(i);
             }
         }
-        Ok(())
+        true
     }
 
     fn get_integer(&self, vr: u32) -> Result<i32> {

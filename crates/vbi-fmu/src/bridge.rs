@@ -705,7 +705,7 @@ mod tests {
         b.set_real(VR_C, 0.0).unwrap();
         for (j, &(d, p)) in axles.iter().enumerate() {
             let [f, x, vx, _, _] = contact_vrs(k, j + 1);
-            b.set_inputs(&[f, x, vx], &[p, -d, V]).unwrap();
+            assert!(b.set_inputs(&[f, x, vx], &[p, -d, V]));
         }
         b
     }

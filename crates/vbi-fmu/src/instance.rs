@@ -211,7 +211,7 @@ impl Model for AnyModel {
         each!(self, m => m.set_reals(vrs, vals))
     }
     #[inline]
-    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> bool {
         each!(self, m => m.set_inputs(vrs, vals))
     }
     #[inline]
@@ -694,10 +694,16 @@ impl Instance {
     /// heap for more than [`GET_BUFFER`] values) and are copied out once all are checked.
     #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
-        for &vr in vrs {
-            self.var(vr, VarType::Real)?;
-        }
+        // The model refuses a value reference that is not a Real variable; the error then
+        // names the variable.
         self.read_checked(vrs, out, "", |m, vrs, buf| m.get_reals(vrs, buf))
+            .map_err(|e| self.wrong_type(vrs, VarType::Real).unwrap_or(e))
+    }
+
+    /// The error for the first of `vrs` that is not a variable of type `ty`, if any.
+    #[cold]
+    fn wrong_type(&self, vrs: &[u32], ty: VarType) -> Option<Error> {
+        vrs.iter().find_map(|&vr| self.var(vr, ty).err())
     }
 
     /// Fills a buffer by `fill` (on the stack for up to [`GET_BUFFER`] values), refuses a
@@ -740,7 +746,7 @@ impl Instance {
     /// Error (and the error state) for the first non-finite value in `vals`.
     #[inline]
     fn refuse_nonfinite(&mut self, vrs: &[u32], vals: &[f64], what: &str) -> Result<()> {
-        if vals.iter().all(|x| x.is_finite()) {
+        if all_finite(vals) {
             return Ok(());
         }
         Err(self.nonfinite_error(vrs, vals, what))
@@ -771,19 +777,30 @@ impl Instance {
 
     /// Sets Real variables: every value checked first (settable now, finite, physical), then all
     /// applied, so a refused call changes nothing.
+    ///
+    /// Inputs accept every finite value in every state where `fmi2SetReal` is allowed, so a call
+    /// of finite values for inputs only (the exchange of a co-simulation step) goes straight to
+    /// the model, which sets them or, for any other variable, changes nothing; everything else
+    /// takes the checked path.
+    #[inline]
     pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
-        let mut inputs_only = true;
+        if Func::SetReal.allowed_in(self.state)
+            && all_finite(vals)
+            && self.model.set_inputs(vrs, vals)
+        {
+            return Ok(());
+        }
+        self.set_real_checked(vrs, vals)
+    }
+
+    /// [`Instance::set_real`] with each value checked, and the refusal naming the variable.
+    #[inline(never)]
+    fn set_real_checked(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
         for (&vr, &v) in vrs.iter().zip(vals) {
             let var = self.check_settable(vr, VarType::Real)?;
             if !v.is_finite() {
                 return Err(not_finite(var, v));
             }
-            inputs_only &= var.causality == Causality::Input;
-        }
-        // An input accepts every finite value: nothing more to check (the exchange of a
-        // co-simulation step goes straight to the model).
-        if inputs_only {
-            return self.model.set_inputs(vrs, vals);
         }
         if let Err((i, e)) = self.model.check_reals(vrs, vals) {
             let name = self.vars.get(vrs[i]).map_or("?", |v| v.name);
@@ -1001,6 +1018,13 @@ fn not_finite(var: &Variable, v: f64) -> Error {
 
 /// The error for a value reference that is unknown or not of type `ty`.
 #[cold]
+/// True when every value is finite (one pass without a branch per value: 0 x is ±0 for a
+/// finite x and NaN for an infinite or NaN one).
+#[inline]
+fn all_finite(vals: &[f64]) -> bool {
+    vals.iter().fold(0.0, |acc, &x| acc + 0.0 * x) == 0.0
+}
+
 fn wrong_var(vr: u32, v: Option<&'static Variable>, ty: VarType) -> Error {
     match v {
         None => Error::Fmi(format!("unknown value reference {vr}")),
@@ -1056,6 +1080,16 @@ mod tests {
         assert!(!e.contains(BRIDGE_GUID), "{e}");
     }
 
+    #[test]
+    fn all_finite_refuses_infinities_and_nan_and_nothing_else() {
+        assert!(all_finite(&[]));
+        assert!(all_finite(&[1.0, -0.0, f64::MAX, -f64::MAX, f64::MIN_POSITIVE]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            assert!(!all_finite(&[1.0, bad, 2.0]), "{bad}");
+            assert!(!all_finite(&[bad]), "{bad}");
+        }
+    }
+
     /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken when every value, settable and
     /// finite, is for a Real input) leaves every model in the same state as the checked path (`check_reals` then
     /// `set_reals`), for each input alone and for all inputs at once, and refuses what is not
@@ -1081,7 +1115,7 @@ mod tests {
                     m.do_step(1e-3).unwrap();
                     let _ = m.nonfinite_output();
                 }
-                fast.set_inputs(vrs, &vals).unwrap();
+                assert!(fast.set_inputs(vrs, &vals));
                 checked.check_reals(vrs, &vals).map_err(|(_, e)| e).unwrap();
                 checked.set_reals(vrs, &vals).unwrap();
                 let bits = |m: &AnyModel| {
@@ -1106,10 +1140,20 @@ mod tests {
                 .iter()
                 .find(|v| v.ty == VarType::Real && v.causality != Causality::Input)
                 .unwrap();
-            assert!(kind
-                .new_model()
-                .set_inputs(&[not_input.vr], &[1.0])
-                .is_err());
+            let mut m = kind.new_model();
+            let bits = |m: &AnyModel| -> Vec<u64> {
+                m.snapshot().reals.iter().map(|v| v.to_bits()).collect()
+            };
+            let before = bits(&m);
+            // Refused as a whole: an input before the other variable is not set either.
+            let vrs: Vec<u32> = inputs
+                .iter()
+                .take(1)
+                .chain([&not_input.vr])
+                .copied()
+                .collect();
+            assert!(!m.set_inputs(&vrs, &vec![1.0; vrs.len()]));
+            assert_eq!(bits(&m), before, "{kind:?}");
         }
     }
 }

@@ -179,15 +179,13 @@ pub trait Model: Send {
         }
         Ok(())
     }
-    /// `fmi2SetReal` of Real *inputs* only (the instance has checked that every `vrs` is one and
-    /// every value is finite): an input accepts every finite value, so there is nothing to check.
-    /// The same effect as [`Model::set_reals`] for those; any other variable is an error. The
+    /// `fmi2SetReal` of Real *inputs* only, values already checked finite: an input accepts
+    /// every finite value, so there is nothing more to check. True when every `vrs` is a Real
+    /// input, all then set (the same effect as [`Model::set_reals`]); false, with nothing
+    /// changed, when one is not (the instance then takes its checked path, which names it). The
     /// default is for a model without inputs.
-    fn set_inputs(&mut self, vrs: &[u32], _vals: &[f64]) -> Result<()> {
-        match vrs.first() {
-            Some(&vr) => Err(not_input(vr)),
-            None => Ok(()),
-        }
+    fn set_inputs(&mut self, vrs: &[u32], _vals: &[f64]) -> bool {
+        vrs.is_empty()
     }
     /// Value of an Integer variable.
     fn get_integer(&self, vr: u32) -> Result<i32> {
