@@ -316,8 +316,8 @@ impl BridgeDynamics for ModalDynamics {
         let lf = self.bridge.load_factor();
         contact.fill([0.0; 4]);
         let mut mid = [0.0; 5];
-        for n in 0..self.bridge.n_modes() {
-            let p = &c.p[n * k..(n + 1) * k];
+        for (n, ((m, &qn), &qdn)) in self.modes.iter().zip(&self.s.q).zip(&self.s.qd).enumerate() {
+            let p = c.mode(n, k);
             let mut g = [0.0; 3];
             for (path, pj) in paths.iter().zip(p) {
                 let gj = modal_load(lf, &path.f, pj);
@@ -325,8 +325,7 @@ impl BridgeDynamics for ModalDynamics {
                     *a += b;
                 }
             }
-            let m = &self.modes[n];
-            let q = modal_derivatives(self.s.q[n], self.s.qd[n], m.r, m.w2, g);
+            let q = modal_derivatives(qn, qdn, m.r, m.w2, g);
             for ((o, pj), path) in contact.iter_mut().zip(p).zip(paths) {
                 if self.bridge.on_span(path.x[0]) {
                     add_leibniz(o, &q, pj);

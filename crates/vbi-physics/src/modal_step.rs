@@ -274,8 +274,8 @@ impl ModalStepper {
             }
         }
         let st = self.cache.get(h);
-        for n in 0..q.len() {
-            st[n].step(&mut q[n], &mut qd[n], &self.fbuf[n]);
+        for (((s, q), qd), f) in st.iter().zip(q).zip(qd).zip(&self.fbuf) {
+            s.step(q, qd, f);
         }
     }
 
