@@ -30,6 +30,17 @@ enum Slot {
     Output(usize),
 }
 
+/// Error for an input derivative refused by [`Model::set_input_derivative`].
+#[cold]
+fn not_input_derivative(vr: u32, order: i32) -> Error {
+    match order {
+        1 | 2 => not_input(vr),
+        _ => Error::Fmi(format!(
+            "input derivative order {order} not supported (1 or 2)"
+        )),
+    }
+}
+
 /// No slot (a value reference that is not in the table).
 const NO_SLOT: u32 = u32::MAX;
 const INDEX_BITS: u32 = (1 << 30) - 1;
@@ -565,13 +576,26 @@ impl<G: Glue> Model for TableModel<G> {
     }
 
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
-        let Some(Slot::Input(i)) = self.layout.slot(vr) else {
-            return Err(not_input(vr));
-        };
-        self.inputs[i].set_derivative(order, v)?;
+        self.set_input_derivatives(&[vr], &[order], &[v])
+            .then_some(())
+            .ok_or_else(|| not_input_derivative(vr, order))
+    }
+
+    /// All or nothing, as [`Model::set_inputs`]: value references and orders are checked first.
+    #[inline]
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> bool {
+        let n = self.inputs.len();
+        let valid = |(&vr, &o): (&u32, &i32)| self.layout.input_index(vr) < n && (o == 1 || o == 2);
+        if !vrs.iter().zip(orders).all(valid) {
+            return false;
+        }
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
+            let set = self.inputs[self.layout.input_index(vr)].set_derivative(o, v);
+            debug_assert!(set.is_ok(), "the orders are checked above");
+        }
         // A derivative can change the values too (a contact's speed): everything is stale.
         self.cache.get_mut().forget();
-        Ok(())
+        true
     }
 
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {

@@ -231,7 +231,7 @@ impl Model for AnyModel {
         each!(self, m => m.set_input_derivative(vr, order, v))
     }
     #[inline]
-    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> bool {
         each!(self, m => m.set_input_derivatives(vrs, orders, vals))
     }
     #[inline]
@@ -822,19 +822,34 @@ impl Instance {
         Ok(())
     }
 
+    /// `fmi2SetRealInputDerivatives`: finite values of order 1 or 2 for inputs, all or nothing
+    /// (the model checks the value references and orders before it sets any).
+    #[inline]
     pub fn set_input_derivatives(
         &mut self,
         vrs: &[u32],
         orders: &[i32],
         vals: &[f64],
     ) -> Result<()> {
+        if all_finite(vals) && self.model.set_input_derivatives(vrs, orders, vals) {
+            return Ok(());
+        }
+        Err(self.input_derivative_error(vrs, orders, vals))
+    }
+
+    /// Why [`Instance::set_input_derivatives`] refused, naming the first variable at fault.
+    #[cold]
+    fn input_derivative_error(&self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Error {
         for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
-            let var = self.var(vr, VarType::Real)?;
+            let var = match self.var(vr, VarType::Real) {
+                Ok(var) => var,
+                Err(e) => return e,
+            };
             if var.causality != Causality::Input || !(o == 1 || o == 2) || !v.is_finite() {
-                return Err(bad_input_derivative(var, o, v));
+                return bad_input_derivative(var, o, v);
             }
         }
-        self.model.set_input_derivatives(vrs, orders, vals)
+        Error::Fmi("fmi2SetRealInputDerivatives: refused by the model".into())
     }
 
     pub fn get_output_derivatives(
@@ -1083,7 +1098,13 @@ mod tests {
     #[test]
     fn all_finite_refuses_infinities_and_nan_and_nothing_else() {
         assert!(all_finite(&[]));
-        assert!(all_finite(&[1.0, -0.0, f64::MAX, -f64::MAX, f64::MIN_POSITIVE]));
+        assert!(all_finite(&[
+            1.0,
+            -0.0,
+            f64::MAX,
+            -f64::MAX,
+            f64::MIN_POSITIVE
+        ]));
         for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
             assert!(!all_finite(&[1.0, bad, 2.0]), "{bad}");
             assert!(!all_finite(&[bad]), "{bad}");

@@ -203,13 +203,12 @@ pub trait Model: Send {
     }
     /// `fmi2SetRealInputDerivatives` for one input.
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()>;
-    /// [`Model::set_input_derivative`] for several (checked by the instance: inputs, orders 1
-    /// or 2, finite values); one model call per `fmi2SetRealInputDerivatives`.
-    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<()> {
-        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
-            self.set_input_derivative(vr, o, v)?;
-        }
-        Ok(())
+    /// [`Model::set_input_derivative`] for several, values already checked finite; one model
+    /// call per `fmi2SetRealInputDerivatives`. True when every `vrs` is a Real input and every
+    /// order 1 or 2, all then set; false, with nothing changed, otherwise (as
+    /// [`Model::set_inputs`]). The default is for a model without inputs.
+    fn set_input_derivatives(&mut self, vrs: &[u32], _orders: &[i32], _vals: &[f64]) -> bool {
+        vrs.is_empty()
     }
     /// `fmi2GetRealOutputDerivatives` for one output at the current communication point.
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
