@@ -911,12 +911,12 @@ impl Instance {
         if std::mem::take(&mut self.panic_next_step) {
             panic!("test hook: panic injected in fmi2DoStep");
         }
+        // From the master's communication point (within TIME_RTOL of the model's time) to t + h.
         self.model.set_time(t);
         if let Err(e) = self.model.do_step(h) {
             self.state = State::Error;
             return Err(e);
         }
-        self.model.set_time(t + h);
         // The model has checked its state; the outputs are checked where they are read
         // (`get_real`), so a step does not evaluate them all once more.
         Ok(())

@@ -212,7 +212,7 @@ pub trait Model: Send {
     }
     /// `fmi2GetRealOutputDerivatives` for one output at the current communication point.
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
-    /// Advances the model from its time t by h (> 0).
+    /// Advances the model from its time t by h (> 0); its time is then t + h.
     fn do_step(&mut self, h: f64) -> Result<()>;
     /// Checks what can only be checked once every parameter is set (rules between parameters);
     /// called when initialization mode ends.
