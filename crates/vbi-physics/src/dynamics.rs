@@ -155,14 +155,6 @@ struct ShapeCache {
     p: Vec<[f64; 4]>,
 }
 
-impl ShapeCache {
-    /// The shapes of mode index `n` at the `k` contacts.
-    #[inline(always)]
-    fn mode(&self, n: usize, k: usize) -> &[[f64; 4]] {
-        &self.p[n * k..n * k + k]
-    }
-}
-
 /// The key of a contact off the span: its shapes are zero wherever it is (no finite path has
 /// these bits).
 const OFF_SPAN: [u64; 3] = [u64::MAX; 3];
@@ -182,12 +174,20 @@ struct Mode {
 }
 
 impl Mode {
-    /// q̈_n from q_n, q̇_n and the modal load `lf` Σ_j F_j φ_n(x_j), with `p` the shapes of this
-    /// mode at the contacts of `paths`.
+    /// q̈_n from q_n, q̇_n and the modal load `lf` Σ_j F_j φ_n(x_j). `rows` yields the shapes
+    /// mode by mode and, within a mode, contact by contact (the layout of [`ShapeCache`]); this
+    /// takes this mode's K of them (a zip takes from `rows` only while `paths` lasts), so a loop
+    /// over the modes walks the cache once without slicing it.
     #[inline(always)]
-    fn acceleration(&self, q: f64, qd: f64, lf: f64, paths: &[ContactPath], p: &[[f64; 4]]) -> f64 {
+    fn acceleration<'a>(
+        &self,
+        (q, qd): (f64, f64),
+        lf: f64,
+        paths: &[ContactPath],
+        rows: &mut impl Iterator<Item = &'a [f64; 4]>,
+    ) -> f64 {
         let mut g = 0.0;
-        for (path, pj) in paths.iter().zip(p) {
+        for (path, pj) in paths.iter().zip(rows) {
             g += lf * path.f[0] * pj[0];
         }
         g - self.r * qd - self.w2 * q
@@ -278,8 +278,9 @@ impl BridgeDynamics for ModalDynamics {
         let (k, lf) = (paths.len(), self.bridge.load_factor());
         let (q, qd) = (&self.s.q[..], &self.s.qd[..]);
         let mut mid = [0.0; 3];
-        for (n, ((m, &qn), &qdn)) in self.modes.iter().zip(q).zip(qd).enumerate() {
-            let q2 = m.acceleration(qn, qdn, lf, paths, c.mode(n, k));
+        let mut rows = c.p.iter();
+        for ((m, &qn), &qdn) in self.modes.iter().zip(q).zip(qd) {
+            let q2 = m.acceleration((qn, qdn), lf, paths, &mut rows);
             mid[0] += qn * m.phi_mid;
             mid[1] += qdn * m.phi_mid;
             mid[2] += q2 * m.phi_mid;
@@ -302,10 +303,11 @@ impl BridgeDynamics for ModalDynamics {
     #[inline]
     fn midspan_acceleration(&self, paths: &[ContactPath]) -> f64 {
         let c = self.shapes_along(paths);
-        let (k, lf) = (paths.len(), self.bridge.load_factor());
+        let lf = self.bridge.load_factor();
         let mut a = 0.0;
-        for (n, ((m, &qn), &qdn)) in self.modes.iter().zip(&self.s.q).zip(&self.s.qd).enumerate() {
-            a += m.acceleration(qn, qdn, lf, paths, c.mode(n, k)) * m.phi_mid;
+        let mut rows = c.p.iter();
+        for ((m, &qn), &qdn) in self.modes.iter().zip(&self.s.q).zip(&self.s.qd) {
+            a += m.acceleration((qn, qdn), lf, paths, &mut rows) * m.phi_mid;
         }
         a
     }
@@ -317,7 +319,7 @@ impl BridgeDynamics for ModalDynamics {
         contact.fill([0.0; 4]);
         let mut mid = [0.0; 5];
         for (n, ((m, &qn), &qdn)) in self.modes.iter().zip(&self.s.q).zip(&self.s.qd).enumerate() {
-            let p = c.mode(n, k);
+            let p = &c.p[n * k..n * k + k];
             let mut g = [0.0; 3];
             for (path, pj) in paths.iter().zip(p) {
                 let gj = modal_load(lf, &path.f, pj);
