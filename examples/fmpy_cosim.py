@@ -283,20 +283,27 @@ def main(argv=None):
     ap.add_argument("--macro-step", type=float, default=1e-3)
     ap.add_argument("--extrapolation", type=int, choices=[0, 1, 2], default=0)
     ap.add_argument("--speed-kmh", type=float, default=SEED["speed_kmh"])
+    ap.add_argument("--modes", type=int, default=SEED["n_modes"], help="bridge modes N")
     ap.add_argument("--t-end", type=float, default=None)
     ap.add_argument("--no-restart", action="store_true",
                     help="do not end a macro step at the exit of the span")
     ap.add_argument("--out", default=None, help="CSV file (t,w_mid,u,F,w_contact,x,a_mid)")
+    ap.add_argument("--repeats", type=int, default=1, help="runs; the fastest is reported")
     a = ap.parse_args(argv)
     if not (a.macro_step > 0 and math.isfinite(a.macro_step)):
         sys.exit(f"error: --macro-step must be a finite step > 0, got {a.macro_step}")
-    sc = dict(SEED, speed_kmh=a.speed_kmh)
-    rows, cols, secs, steps = cosimulate(a.fmu_dir, a.algorithm, a.macro_step, a.extrapolation,
-                                         sc, a.t_end, not a.no_restart)
+    if not 1 <= a.repeats <= 10000:
+        sys.exit(f"error: --repeats must be in 1..=10000, got {a.repeats}")
+    if not 1 <= a.modes <= 1000:
+        sys.exit(f"error: --modes must be in 1..=1000, got {a.modes}")
+    sc = dict(SEED, speed_kmh=a.speed_kmh, n_modes=a.modes)
+    runs = [cosimulate(a.fmu_dir, a.algorithm, a.macro_step, a.extrapolation, sc, a.t_end,
+                       not a.no_restart) for _ in range(a.repeats)]
+    rows, cols, secs, steps = min(runs, key=lambda r: r[2])
     peak = max(abs(r[1]) for r in rows)
     print(f"fmpy master: {a.algorithm}, H = {rows[1][0]:.6g} s, extrapolation {a.extrapolation}: "
-          f"{steps} macro steps in {secs * 1e3:.1f} ms ({secs * 1e6 / steps:.1f} us per step); "
-          f"peak w_mid {peak * 1e3:.4f} mm")
+          f"{steps} macro steps in {secs * 1e3:.1f} ms, best of {a.repeats} "
+          f"({secs * 1e6 / steps:.3f} us per step); peak w_mid {peak * 1e3:.4f} mm")
     if a.out:
         write_csv(rows, cols, a.out)
         print(f"wrote {a.out}")

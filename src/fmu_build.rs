@@ -206,7 +206,7 @@ pub fn build_fmus_of(kinds: &[ModelKind], out_dir: &Path) -> Result<Vec<PathBuf>
     kinds.iter().map(|&k| build_fmu(k, &so, out_dir)).collect()
 }
 
-/// The FMUs of `vbi fmu build --contacts K`: the three of DESIGN.md §2 and, for K > 1, the Bridge
+/// The FMUs of `vbi fmu build --contacts K`: the three of docs/design.md §2 and, for K > 1, the Bridge
 /// with K contacts (`Bridge<K>.fmu`); an error naming `--contacts` outside 1..=64.
 pub fn fmu_set(contacts: usize) -> Result<Vec<ModelKind>> {
     let c = Contacts::new(contacts).map_err(|_| {
