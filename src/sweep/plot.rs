@@ -98,11 +98,10 @@ fn panel(
     if accel {
         top = top.max(p.a_limit);
     }
-    let top = if top.is_finite() && top > 0.0 {
-        top * 1.12
-    } else {
-        1.0
-    };
+    // Guarded like every other figure (crate::plot): a finite, non-degenerate range whatever
+    // the data (all zero, NaN, 1e300), and labels with as many decimals as the ticks need.
+    let (_, top) = crate::plot::axis_range(0.0, 1.12 * top, false);
+    let y_decimals = crate::plot::ticks(0.0, top, 8).decimals;
     let b = &p.bridges[bridge];
     let title = if accel {
         format!("{}: max |a| at x = {} m", b.name, b.monitor)
@@ -121,7 +120,7 @@ fn panel(
     chart
         .configure_mesh()
         .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.1}"))
+        .y_label_formatter(&|v| crate::plot::format_tick(*v, y_decimals))
         .x_desc("v [km/h]")
         .y_desc(if accel { "a_max [m/s²]" } else { "w_max [mm]" })
         .light_line_style(RGBColor(235, 235, 235))
