@@ -30,12 +30,25 @@ enum Slot {
     Output(usize),
 }
 
+/// Error for an input derivative refused by [`Model::set_input_derivative`].
+#[cold]
+fn not_input_derivative(vr: u32, order: i32) -> Error {
+    match order {
+        1 | 2 => not_input(vr),
+        _ => Error::Fmi(format!(
+            "input derivative order {order} not supported (1 or 2)"
+        )),
+    }
+}
+
 /// No slot (a value reference that is not in the table).
 const NO_SLOT: u32 = u32::MAX;
 const INDEX_BITS: u32 = (1 << 30) - 1;
 /// The kind bits of [`Slot::Output`]: `packed ^ OUTPUT_BITS` is the index of an output and
 /// at least 2^30 for any other slot.
 const OUTPUT_BITS: u32 = 3 << 30;
+/// The kind bits of [`Slot::Input`] (as [`OUTPUT_BITS`] for the inputs).
+const INPUT_BITS: u32 = 2 << 30;
 
 impl Slot {
     /// Packed into a `u32`: the kind in the two top bits, the index below.
@@ -179,6 +192,12 @@ impl Layout {
     #[inline]
     fn packed_slot(&self, vr: u32) -> u32 {
         self.slots.get(vr as usize).copied().unwrap_or(NO_SLOT)
+    }
+
+    /// The index of input `vr` among the inputs, and at least 2^30 when `vr` is not an input.
+    #[inline]
+    fn input_index(&self, vr: u32) -> usize {
+        (self.packed_slot(vr) ^ INPUT_BITS) as usize
     }
 }
 
@@ -538,17 +557,20 @@ impl<G: Glue> Model for TableModel<G> {
         }
     }
 
+    /// All or nothing: the value references are checked first, then the values set.
     #[inline]
-    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> Result<()> {
+    fn set_inputs(&mut self, vrs: &[u32], vals: &[f64]) -> bool {
+        let n = self.inputs.len();
+        if !vrs.iter().all(|&vr| self.layout.input_index(vr) < n) {
+            return false;
+        }
         for (&vr, &v) in vrs.iter().zip(vals) {
-            let Some(Slot::Input(i)) = self.layout.slot(vr) else {
-                return Err(not_input(vr));
-            };
+            let i = self.layout.input_index(vr);
             if self.inputs[i].set(v) {
                 self.input_changed(i);
             }
         }
-        Ok(())
+        true
     }
 
     fn get_integer(&self, vr: u32) -> Result<i32> {
@@ -580,13 +602,26 @@ impl<G: Glue> Model for TableModel<G> {
     }
 
     fn set_input_derivative(&mut self, vr: u32, order: i32, v: f64) -> Result<()> {
-        let Some(Slot::Input(i)) = self.layout.slot(vr) else {
-            return Err(not_input(vr));
-        };
-        self.inputs[i].set_derivative(order, v)?;
+        self.set_input_derivatives(&[vr], &[order], &[v])
+            .then_some(())
+            .ok_or_else(|| not_input_derivative(vr, order))
+    }
+
+    /// All or nothing, as [`Model::set_inputs`]: value references and orders are checked first.
+    #[inline]
+    fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> bool {
+        let n = self.inputs.len();
+        let valid = |(&vr, &o): (&u32, &i32)| self.layout.input_index(vr) < n && (o == 1 || o == 2);
+        if !vrs.iter().zip(orders).all(valid) {
+            return false;
+        }
+        for ((&vr, &o), &v) in vrs.iter().zip(orders).zip(vals) {
+            let set = self.inputs[self.layout.input_index(vr)].set_derivative(o, v);
+            debug_assert!(set.is_ok(), "the orders are checked above");
+        }
         // A derivative can change the values too (a contact's speed): everything is stale.
         self.cache.get_mut().forget();
-        Ok(())
+        true
     }
 
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64> {

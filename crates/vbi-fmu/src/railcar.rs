@@ -253,7 +253,7 @@ pub struct RailCarGlue {
 fn rails(inputs: &[InputPoly]) -> [RailPoly; N_WHEELS] {
     std::array::from_fn(|k| {
         let (w, v) = (&inputs[2 * k], &inputs[2 * k + 1]);
-        if w.d1.is_some() || w.d2.is_some() {
+        if w.has_derivatives() {
             [w.value, w.d1_or0(), w.d2_or0()]
         } else {
             [w.value, v.value, v.d1_or0()]
@@ -388,7 +388,7 @@ impl Glue for RailCarGlue {
         let r = rails(inputs);
         for (k, p) in r.iter().enumerate() {
             let w = &mut inputs[2 * k];
-            if w.d1.is_none() && w.d2.is_none() {
+            if !w.has_derivatives() {
                 w.value = p[0] + p[1] * h + 0.5 * p[2] * h * h;
             }
         }
