@@ -287,6 +287,27 @@ fn cosim_prints_its_error_against_the_monolithic_railcar() {
     assert!(stdout.contains("max |u error|"), "{stdout}");
 }
 
+#[test]
+fn cosim_says_when_its_lift_offs_are_the_couplings_instability() {
+    // The default scheme (Jacobi, hold, H = 1 ms) is beyond its measured stability limit for
+    // the stiff contact (0.6 ms): 209 lift-offs where the monolithic car keeps contact.
+    let d = fmus().to_str().unwrap();
+    let base = ["cosim", "--vehicle", "railcar", "--fmu-dir", d];
+    let out = vbi(&base);
+    ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("the monolithic RailCar keeps contact throughout")
+            && stderr.contains("the coupling's instability"),
+        "{stderr}"
+    );
+    // A stable scheme gets no such warning.
+    let out = vbi(&[&base[..], &["--algorithm", "gauss-seidel"]].concat());
+    ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("instability"), "{stderr}");
+}
+
 /// `examples/railcar_system.json` with its FMUs taken from `dir`.
 fn example_system(dir: &Path) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

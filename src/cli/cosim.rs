@@ -406,7 +406,35 @@ fn compare(
         c.u_column.as_deref(),
         1,
     ));
+    if c.kind == VehicleKind::RailCar {
+        if let Some(w) = spurious_lift_offs(res, &r, &c.scenario) {
+            eprintln!("warning: {w}");
+        }
+    }
     Ok(Some(r))
+}
+
+/// When the co-simulated RailCars lose contact and the monolithic ones never do (at no grid
+/// point), the lift-offs are the explicit coupling's instability: says so and what to do.
+fn spurious_lift_offs(
+    res: &CosimResult,
+    r: &crate::simulate::TimeSeries,
+    sc: &Scenario,
+) -> Option<String> {
+    let (n, _) = crate::cosim::recorded_lift_offs(res);
+    let cols: Vec<usize> = (r.extra_names.iter().enumerate())
+        .filter(|(_, c)| c.ends_with("lifted"))
+        .map(|(i, _)| i)
+        .collect();
+    let ref_lifts = (0..r.rows.len()).any(|i| cols.iter().any(|&j| r.extra_row(i)[j] > 0.0));
+    let f = (sc.railcar.k_h / sc.railcar.m_w).sqrt() / (2.0 * std::f64::consts::PI);
+    (n > 0 && !ref_lifts).then(|| {
+        format!(
+            "the monolithic RailCar keeps contact throughout, so the co-simulation's {n} lift-offs are \
+             the coupling's instability (the stiff wheel-rail contact, sqrt(k_h/M_w) = {f:.0} Hz): take a \
+             shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
+        )
+    })
 }
 
 /// Prints the max errors against the monolithic solution.
