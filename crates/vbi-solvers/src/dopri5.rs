@@ -1,5 +1,6 @@
 //! Dormand–Prince 5(4) with adaptive step control and 4th-order dense output (as MATLAB's ode45).
 
+use super::events::{locate, Event, Tracker};
 use super::{segments, Grid, OdeProblem, Segment};
 use vbi_core::{Error, Result};
 
@@ -96,7 +97,21 @@ pub fn integrate<P: OdeProblem + ?Sized>(
     y0: &[f64],
     grid: &Grid,
     opts: &Options,
+    observe: impl FnMut(f64, &[f64]),
+) -> Result<(Vec<f64>, Stats)> {
+    integrate_events(p, y0, grid, opts, observe, |_| ())
+}
+
+/// [`integrate`], ending a step on every sign change of the problem's event functions
+/// ([`crate::events`]: an accepted step that flips one is cut back to the event, found by
+/// bisection on trial steps) and calling `on_event` for each.
+pub fn integrate_events<P: OdeProblem + ?Sized>(
+    p: &P,
+    y0: &[f64],
+    grid: &Grid,
+    opts: &Options,
     mut observe: impl FnMut(f64, &[f64]),
+    mut on_event: impl FnMut(&Event),
 ) -> Result<(Vec<f64>, Stats)> {
     let n = p.dim();
     if y0.len() != n {
@@ -137,6 +152,9 @@ pub fn integrate<P: OdeProblem + ?Sized>(
     };
     let mut stats = Stats::default();
     let mut y = y0.to_vec();
+    let mut g0 = vec![0.0; p.n_events()];
+    p.events(grid.t0, &y, &mut g0);
+    let mut tracker = Tracker::new(g0, n);
     observe(grid.t0, &y);
     let mut next_out = 1usize;
     let t_end = grid.t_end();
@@ -159,7 +177,7 @@ pub fn integrate<P: OdeProblem + ?Sized>(
             if opts.h_max > 0.0 {
                 h = h.min(opts.h_max);
             }
-            let last = t + h >= seg.b - 1e-12 * (1.0 + seg.b.abs());
+            let mut last = t + h >= seg.b - 1e-12 * (1.0 + seg.b.abs());
             if last {
                 h = seg.b - t;
             }
@@ -172,6 +190,16 @@ pub fn integrate<P: OdeProblem + ?Sized>(
             stats.rhs_evaluations += 6;
             if err <= 1.0 && err.is_finite() {
                 stats.accepted += 1;
+                // The step the controller accepted; a step cut back to an event keeps it for the
+                // next proposal.
+                let h_accepted = h;
+                if !tracker.is_empty() {
+                    let s = cut_at_event(p, &seg, t, h, &y, &mut w, opts, &mut tracker)?;
+                    stats.rhs_evaluations += 6 * s.1;
+                    if s.0 < h {
+                        (h, last) = (s.0, false);
+                    }
+                }
                 let tn = if last { seg.b } else { t + h };
                 // Dense output for grid points in (t, tn].
                 build_dense(h, &y, &mut w);
@@ -197,10 +225,13 @@ pub fn integrate<P: OdeProblem + ?Sized>(
                 let k6 = std::mem::take(&mut w.k[6]);
                 w.k[0].copy_from_slice(&k6);
                 w.k[6] = k6;
+                if !tracker.is_empty() && tracker.flipped() {
+                    tracker.commit(tn, &mut on_event)?;
+                }
                 t = tn;
-                h_prev = Some(h);
+                h_prev = Some(h_accepted);
                 let fac = (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
-                h *= fac;
+                h = h_accepted * fac;
             } else {
                 stats.rejected += 1;
                 let fac = if err.is_finite() {
@@ -217,6 +248,37 @@ pub fn integrate<P: OdeProblem + ?Sized>(
         next_out += 1;
     }
     Ok((y, stats))
+}
+
+/// After an accepted trial step of length `h` from (t, y) (its stages in `w`): when the step
+/// flips an event function, the step length s that lands on the event (bisection on trial steps,
+/// `w` then holds the stages of that step); else `h`. Also returns the trial steps taken. The
+/// functions at the end of the returned step are left in `tr.g`.
+#[allow(clippy::too_many_arguments)]
+fn cut_at_event<P: OdeProblem + ?Sized>(
+    p: &P,
+    seg: &Segment,
+    t: f64,
+    h: f64,
+    y: &[f64],
+    w: &mut Work,
+    opts: &Options,
+    tr: &mut Tracker,
+) -> Result<(f64, usize)> {
+    p.events(t + h, &w.ynew, &mut tr.g);
+    if !tr.flipped() {
+        return Ok((h, 0));
+    }
+    let mut trials = 0;
+    let s = locate(h, |s| {
+        trials += 1;
+        trial_step(p, seg, t, s, y, w, opts);
+        p.events(t + s, &w.ynew, &mut tr.g);
+        Ok(tr.flipped())
+    })?;
+    trial_step(p, seg, t, s, y, w, opts);
+    p.events(t + s, &w.ynew, &mut tr.g);
+    Ok((s, trials + 1))
 }
 
 fn norm(y: &[f64], yn: &[f64], e: &[f64], opts: &Options) -> f64 {

@@ -6,15 +6,19 @@
 //! All integrators sample their solution on a uniform output [`Grid`] whatever their internal steps,
 //! and land exactly on the problem's breakpoints (times where the right-hand side is discontinuous,
 //! e.g. a contact leaving the span), evaluating each segment's right-hand side from inside it.
+//! They also end a step on every sign change of a problem's event functions (a unilateral contact
+//! opening or closing, [`events`]), located by bisection, and report each [`Event`].
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
 
 pub mod banded;
 pub mod dopri5;
+pub mod events;
 pub mod newmark;
 pub mod rk4;
 
+pub use events::{Event, MAX_EVENTS};
 pub use vbi_core::{Error, Grid, Result};
 
 /// A first-order system y' = f(t, y).
@@ -27,6 +31,14 @@ pub trait OdeProblem {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// Number of event functions (0: none; see [`events`]).
+    fn n_events(&self) -> usize {
+        0
+    }
+    /// Writes the event functions g_i(t, y) into `g` (`g.len() == n_events()`). Where one changes
+    /// sign the right-hand side has a kink (it stays continuous: a unilateral force written
+    /// max(0, ·)); integrators end a step there and report an [`Event`].
+    fn events(&self, _t: f64, _y: &[f64], _g: &mut [f64]) {}
 }
 
 /// A second-order system M(t) ü + C(t) u̇ + K(t) u = P(t) (matrices may be non-symmetric).
@@ -55,6 +67,16 @@ pub trait SecondOrderProblem {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// Number of event functions (0: none; see [`events`]).
+    fn n_events(&self) -> usize {
+        0
+    }
+    /// Writes the event functions g_i(t, u, u̇) into `g` (`g.len() == n_events()`).
+    fn events(&self, _t: f64, _u: &[f64], _v: &[f64], _g: &mut [f64]) {}
+    /// Event `e` has happened (its function is now on the side `e.rising` says): the problem
+    /// switches its coefficients to that side (a contact that opened or closed). Integrators call
+    /// it at the event time, then re-solve the acceleration from equilibrium.
+    fn handle_event(&mut self, _e: &Event) {}
 }
 
 /// An estimate of the spectral radius of the Jacobian ∂f/∂y of `p` at (t, y): the largest |λ|, the

@@ -5,6 +5,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::events::{locate, Event, Tracker};
 use super::{segments, Grid, SecondOrderProblem};
 use vbi_core::{Error, Result};
 
@@ -155,11 +156,32 @@ pub fn integrate<P: SecondOrderProblem + ?Sized>(
     v0: &[f64],
     grid: &Grid,
     substeps: usize,
+    observe: impl FnMut(f64, &[f64], &[f64], &[f64]),
+) -> Result<Newmark> {
+    integrate_events(p, params, u0, v0, grid, substeps, observe, |_| ())
+}
+
+/// [`integrate`], ending a step on every sign change of the problem's event functions
+/// ([`crate::events`]); at each event the problem switches its coefficients
+/// ([`SecondOrderProblem::handle_event`]), the acceleration is re-solved from equilibrium and
+/// `on_event` is called.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_events<P: SecondOrderProblem + ?Sized>(
+    p: &mut P,
+    params: Params,
+    u0: &[f64],
+    v0: &[f64],
+    grid: &Grid,
+    substeps: usize,
     mut observe: impl FnMut(f64, &[f64], &[f64], &[f64]),
+    mut on_event: impl FnMut(&Event),
 ) -> Result<Newmark> {
     let breaks = p.breakpoints();
     let first = segments(grid.t0, grid.t(1), &breaks)[0];
     let mut s = Newmark::start(p, params, first.clamp(grid.t0), u0, v0)?;
+    let mut g0 = vec![0.0; p.n_events()];
+    p.events(grid.t0, &s.u, &s.v, &mut g0);
+    let mut tracker = Tracker::new(g0, s.u.len());
     observe(grid.t0, &s.u, &s.v, &s.a);
     let h_nominal = grid.dt / substeps.max(1) as f64;
     for i in 0..grid.n {
@@ -181,12 +203,68 @@ pub fn integrate<P: SecondOrderProblem + ?Sized>(
                 } else {
                     seg.a + (j + 1) as f64 * h
                 };
-                s.step(p, seg.clamp(tn), h)?;
+                if tracker.is_empty() {
+                    s.step(p, seg.clamp(tn), h)?;
+                } else {
+                    let clamp = |t: f64| seg.clamp(t);
+                    s.step_events(p, (tn - h, tn), &clamp, &mut tracker, &mut on_event)?;
+                }
             }
         }
         observe(grid.t(i + 1), &s.u, &s.v, &s.a);
     }
     Ok(s)
+}
+
+impl Newmark {
+    /// One step from `t0` to `t1` that ends a piece on every event inside it (bisection on trial
+    /// steps from the piece's start), switches the problem there, re-solves the acceleration and
+    /// goes on with the rest of the step. `clamp` keeps evaluation times inside the segment.
+    fn step_events<P: SecondOrderProblem + ?Sized>(
+        &mut self,
+        p: &mut P,
+        (t0, t1): (f64, f64),
+        clamp: &dyn Fn(f64) -> f64,
+        tr: &mut Tracker,
+        on_event: &mut dyn FnMut(&Event),
+    ) -> Result<()> {
+        let mut t = t0;
+        // Bounded: every pass records at least one event, and the tracker caps their number.
+        loop {
+            let left = t1 - t;
+            tr.start.copy_from_slice(&self.u);
+            tr.start2.copy_from_slice(&self.v);
+            tr.start3.copy_from_slice(&self.a);
+            self.step(p, clamp(t1), left)?;
+            p.events(clamp(t1), &self.u, &self.v, &mut tr.g);
+            if !tr.flipped() {
+                return Ok(());
+            }
+            let s = locate(left, |s| {
+                self.restore(tr);
+                self.step(p, clamp(t + s), s)?;
+                p.events(clamp(t + s), &self.u, &self.v, &mut tr.g);
+                Ok(tr.flipped())
+            })?;
+            self.restore(tr);
+            self.step(p, clamp(t + s), s)?;
+            p.events(clamp(t + s), &self.u, &self.v, &mut tr.g);
+            for e in tr.commit(t + s, on_event)? {
+                p.handle_event(&e);
+            }
+            self.equilibrium_acceleration(p, clamp(t + s))?;
+            if s >= left {
+                return Ok(());
+            }
+            t += s;
+        }
+    }
+
+    fn restore(&mut self, tr: &Tracker) {
+        self.u.copy_from_slice(&tr.start);
+        self.v.copy_from_slice(&tr.start2);
+        self.a.copy_from_slice(&tr.start3);
+    }
 }
 
 /// A second-order problem that assembles dense matrices; wrap it in [`Dense`] to integrate it.
@@ -204,6 +282,14 @@ pub trait DenseSecondOrder {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// Event functions, as [`SecondOrderProblem::n_events`].
+    fn n_events(&self) -> usize {
+        0
+    }
+    /// As [`SecondOrderProblem::events`].
+    fn events(&self, _t: f64, _u: &[f64], _v: &[f64], _g: &mut [f64]) {}
+    /// As [`SecondOrderProblem::handle_event`]: the assembled matrices change from here on.
+    fn handle_event(&mut self, _e: &Event) {}
 }
 
 /// M, C, K and P assembled at one time.
@@ -425,6 +511,17 @@ impl<P: DenseSecondOrder> SecondOrderProblem for Dense<P> {
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.problem.breakpoints()
+    }
+    fn n_events(&self) -> usize {
+        self.problem.n_events()
+    }
+    fn events(&self, t: f64, u: &[f64], v: &[f64], g: &mut [f64]) {
+        self.problem.events(t, u, v, g)
+    }
+    /// Forwards the event and drops the matrices assembled for the old side.
+    fn handle_event(&mut self, e: &Event) {
+        self.problem.handle_event(e);
+        self.cache_t.set(f64::NAN);
     }
 }
 

@@ -1,5 +1,6 @@
 //! Classic fourth-order Runge–Kutta with a fixed step.
 
+use super::events::{locate, Event, Tracker};
 use super::{segments, Grid, OdeProblem, Segment};
 use vbi_core::{Error, Result};
 
@@ -101,7 +102,20 @@ pub fn integrate<P: OdeProblem + ?Sized>(
     y0: &[f64],
     grid: &Grid,
     substeps: usize,
+    observe: impl FnMut(f64, &[f64]),
+) -> Result<Vec<f64>> {
+    integrate_events(p, y0, grid, substeps, observe, |_| ())
+}
+
+/// [`integrate`], ending a step on every sign change of the problem's event functions
+/// ([`crate::events`]) and calling `on_event` for each.
+pub fn integrate_events<P: OdeProblem + ?Sized>(
+    p: &P,
+    y0: &[f64],
+    grid: &Grid,
+    substeps: usize,
     mut observe: impl FnMut(f64, &[f64]),
+    mut on_event: impl FnMut(&Event),
 ) -> Result<Vec<f64>> {
     if y0.len() != p.dim() {
         return Err(Error::Solver(format!(
@@ -115,6 +129,9 @@ pub fn integrate<P: OdeProblem + ?Sized>(
     let breaks = p.breakpoints();
     let mut rk = Rk4::new(p.dim());
     let mut y = y0.to_vec();
+    let mut g0 = vec![0.0; p.n_events()];
+    p.events(grid.t0, &y, &mut g0);
+    let mut tracker = Tracker::new(g0, y.len());
     observe(grid.t0, &y);
     let h_nominal = grid.dt / substeps as f64;
     for i in 0..grid.n {
@@ -124,7 +141,20 @@ pub fn integrate<P: OdeProblem + ?Sized>(
             let m = ((len / h_nominal) - 1e-9).ceil().max(1.0) as usize;
             let h = len / m as f64;
             for j in 0..m {
-                rk.step(p, &seg, seg.a + j as f64 * h, h, &mut y);
+                let t = seg.a + j as f64 * h;
+                if tracker.is_empty() {
+                    rk.step(p, &seg, t, h, &mut y);
+                } else {
+                    step_events(
+                        &mut rk,
+                        p,
+                        &seg,
+                        (t, h),
+                        &mut y,
+                        &mut tracker,
+                        &mut on_event,
+                    )?;
+                }
             }
         }
         if y.iter().any(|v| !v.is_finite()) {
@@ -135,6 +165,45 @@ pub fn integrate<P: OdeProblem + ?Sized>(
         observe(tb, &y);
     }
     Ok(y)
+}
+
+/// One RK4 step of length `h` from `t` that ends a piece on every event inside it (located by
+/// bisection on trial steps from the piece's start) and goes on with the rest of the step.
+fn step_events<P: OdeProblem + ?Sized>(
+    rk: &mut Rk4,
+    p: &P,
+    seg: &Segment,
+    (mut t, h): (f64, f64),
+    y: &mut [f64],
+    tr: &mut Tracker,
+    on_event: &mut dyn FnMut(&Event),
+) -> Result<()> {
+    let t_end = t + h;
+    let mut left = h;
+    // Bounded: every pass records at least one event, and the tracker caps their number.
+    loop {
+        tr.start.copy_from_slice(y);
+        rk.step(p, seg, t, left, y);
+        p.events(t + left, y, &mut tr.g);
+        if !tr.flipped() {
+            return Ok(());
+        }
+        let s = locate(left, |s| {
+            y.copy_from_slice(&tr.start);
+            rk.step(p, seg, t, s, y);
+            p.events(t + s, y, &mut tr.g);
+            Ok(tr.flipped())
+        })?;
+        y.copy_from_slice(&tr.start);
+        rk.step(p, seg, t, s, y);
+        p.events(t + s, y, &mut tr.g);
+        tr.commit(t + s, on_event)?;
+        if s >= left {
+            return Ok(());
+        }
+        t += s;
+        left = t_end - t;
+    }
 }
 
 #[cfg(test)]
