@@ -2,7 +2,14 @@
 //! the vehicle has left) or bridge + moving force, as a first-order [`OdeProblem`] (for RK4/RK45)
 //! and as a second-order [`DenseSecondOrder`] problem (for Newmark-β).
 //!
-//! DOFs are d = [q_1 … q_N, u] (u only for the oscillator); the first-order state is y = [d, ḋ].
+//! DOFs are d = [q_1 … q_N, u] (u only for the oscillator; u, z for a vehicle with a wheel); the
+//! first-order state is y = [d, ḋ].
+//!
+//! A wheel's contact is unilateral (F = max(0, (M + m_w) g + k_h (z − w_c)), [`crate::wheel`]):
+//! each wheel has an event function, the unclamped force, whose sign changes are lift-offs and
+//! touch-downs. The first-order form uses the max(0, ·) force (continuous, with a kink that the
+//! integrators land on); the second-order form keeps the side of each wheel and assembles the
+//! matrices of that side (switched by [`DenseSecondOrder::handle_event`]).
 
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::PI;
@@ -12,7 +19,7 @@ use super::moving_force::Motion;
 use super::vehicle::VehicleParams;
 use vbi_core::{Error, Result};
 use vbi_solvers::newmark::DenseSecondOrder;
-use vbi_solvers::OdeProblem;
+use vbi_solvers::{Event, OdeProblem};
 
 /// What crosses the bridge.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,6 +46,9 @@ pub struct Outputs {
     pub x: f64,
     /// Beam deflection under the contact (m).
     pub w_contact: f64,
+    /// Wheel displacement from static equilibrium (m) of the first vehicle with a wheel; 0 when
+    /// there is none.
+    pub z: f64,
 }
 
 /// One contact of a monolithic system: what crosses the bridge there, `offset` (m, ≥ 0) behind
@@ -52,10 +62,22 @@ pub struct Contact {
 /// Most contacts a monolithic system accepts.
 pub const MAX_CONTACTS: usize = 10_000;
 
+/// Where the vehicles' DOFs are among the body DOFs of a monolithic system.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Bodies {
+    /// For each contact, the index of its vehicle's first DOF (u; z follows) among the body DOFs
+    /// (unused for a force).
+    pub first: Vec<usize>,
+    /// Number of body DOFs (one per sprung mass, two per vehicle with a wheel).
+    pub dofs: usize,
+    /// The contacts with a wheel, in order: event i is the contact of wheel i.
+    pub wheels: Vec<usize>,
+}
+
 /// Checks the contacts of a monolithic system (names the field: `vehicle.k`, `P` for one
-/// contact, `contacts[j].vehicle.k`, `contacts[j].P`, `contacts[j].offset` for several); returns
-/// the body index of each contact (its place among the sprung masses; unused for a force).
-pub(crate) fn check_contacts(contacts: &[Contact]) -> Result<Vec<usize>> {
+/// contact, `contacts[j].vehicle.k`, `contacts[j].P`, `contacts[j].offset` for several) and lays
+/// out their body DOFs.
+pub(crate) fn check_contacts(contacts: &[Contact]) -> Result<Bodies> {
     if contacts.is_empty() || contacts.len() > MAX_CONTACTS {
         return Err(Error::param(
             "contacts",
@@ -73,21 +95,41 @@ pub(crate) fn check_contacts(contacts: &[Contact]) -> Result<Vec<usize>> {
             format!("contacts[{j}].{f}")
         }
     };
-    let mut bodies = 0;
-    let mut index = Vec::with_capacity(contacts.len());
+    let mut b = Bodies {
+        first: Vec::with_capacity(contacts.len()),
+        dofs: 0,
+        wheels: Vec::new(),
+    };
     for (j, c) in contacts.iter().enumerate() {
         vbi_core::check_non_negative(&name(j, "offset"), c.offset)?;
-        index.push(bodies);
+        b.first.push(b.dofs);
         match &c.load {
             LoadModel::Oscillator { vehicle, g } => {
                 vehicle.validate(&name(j, "vehicle."))?;
                 vbi_core::check_positive("g", *g)?;
-                bodies += 1;
+                if vehicle.has_wheel() {
+                    b.wheels.push(j);
+                    b.dofs += 2;
+                } else {
+                    b.dofs += 1;
+                }
             }
             LoadModel::Force { p } => vbi_core::check_finite(&name(j, "P"), *p)?,
         }
     }
-    Ok(index)
+    Ok(b)
+}
+
+/// The body rows of a vehicle with a wheel in M, C and K: (u, z) with the suspension between
+/// them, the Hertz spring k_h on z while in contact (`contact`), none in the air.
+pub(crate) fn wheel_blocks(v: &VehicleParams, contact: bool) -> [[[f64; 2]; 2]; 3] {
+    let (c, k) = (v.damping, v.stiffness);
+    let kh = if contact { v.contact_stiffness } else { 0.0 };
+    [
+        [[v.mass, 0.0], [0.0, v.wheel_mass]],
+        [[c, -c], [-c, c]],
+        [[k, -k], [-k, k + kh]],
+    ]
 }
 
 /// Bridge + contacts (moving forces and sprung masses) + the motion of the first contact.
@@ -96,8 +138,10 @@ pub struct CoupledSystem {
     pub bridge: ModalBridge,
     pub motion: Motion,
     contacts: Vec<Contact>,
-    /// Body index (among the sprung masses) of each contact.
-    body: Vec<usize>,
+    /// The body DOFs of the contacts.
+    bodies: Bodies,
+    /// Side of each wheel for the second-order form (in contact), switched at its events.
+    in_contact: Vec<bool>,
     mid_shape: Vec<f64>,
 }
 
@@ -114,7 +158,7 @@ impl CoupledSystem {
         contacts: Vec<Contact>,
     ) -> Result<Self> {
         motion.validate()?;
-        let body = check_contacts(&contacts)?;
+        let bodies = check_contacts(&contacts)?;
         let mid_shape = (1..=bridge.n_modes())
             .map(|n| (n as f64 * PI / 2.0).sin())
             .collect();
@@ -122,7 +166,8 @@ impl CoupledSystem {
             bridge,
             motion,
             contacts,
-            body,
+            in_contact: vec![true; bodies.wheels.len()],
+            bodies,
             mid_shape,
         })
     }
@@ -151,9 +196,9 @@ impl CoupledSystem {
         &self.contacts
     }
 
-    /// Number of second-order DOFs: N modes, then one body per sprung mass.
+    /// Number of second-order DOFs: N modes, then each vehicle's (u, and z with a wheel).
     pub fn n_dof(&self) -> usize {
-        self.bridge.n_modes() + self.n_bodies()
+        self.bridge.n_modes() + self.bodies.dofs
     }
 
     /// Number of sprung masses.
@@ -162,6 +207,16 @@ impl CoupledSystem {
             .iter()
             .filter(|c| matches!(c.load, LoadModel::Oscillator { .. }))
             .count()
+    }
+
+    /// The contacts that have a wheel (event i is a loss or a return of contact of wheel i).
+    pub fn wheel_contacts(&self) -> &[usize] {
+        &self.bodies.wheels
+    }
+
+    /// The DOF index of contact `j`'s vehicle (its u; z is the next one with a wheel).
+    pub fn body_dof(&self, j: usize) -> usize {
+        self.bridge.n_modes() + self.bodies.first[j]
     }
 
     /// Position of contact `j` at time t.
@@ -176,14 +231,18 @@ impl CoupledSystem {
         match &self.contacts[j].load {
             LoadModel::Force { p } => *p,
             LoadModel::Oscillator { vehicle, g } => {
-                let b = n + self.body[j];
+                let b = n + self.bodies.first[j];
                 let (w, wd) = self.bridge.contact_kinematics(
                     &d[..n],
                     &dd[..n],
                     self.contact_x(j, t),
                     self.motion.speed,
                 );
-                vehicle.contact_force(*g, d[b], dd[b], w, wd)
+                if vehicle.has_wheel() {
+                    vehicle.wheel_force(*g, d[b + 1], w).0
+                } else {
+                    vehicle.contact_force(*g, d[b], dd[b], w, wd)
+                }
             }
         }
     }
@@ -204,8 +263,31 @@ impl CoupledSystem {
             self.bridge
                 .add_modal_load(PointLoad { x, force: f }, &mut acc[..n]);
             if let LoadModel::Oscillator { vehicle, g } = &self.contacts[j].load {
-                acc[n + self.body[j]] = (vehicle.mass * g - f) / vehicle.mass;
+                let b = n + self.bodies.first[j];
+                if vehicle.has_wheel() {
+                    let state = [d[b], dd[b], d[b + 1], dd[b + 1]];
+                    (acc[b], acc[b + 1]) = vehicle.wheel_accelerations(*g, state, f);
+                } else {
+                    acc[b] = (vehicle.mass * g - f) / vehicle.mass;
+                }
             }
+        }
+    }
+
+    /// The unclamped contact force of each wheel into `g` (see [`crate::wheel`]).
+    fn wheel_events(&self, t: f64, d: &[f64], g: &mut [f64]) {
+        let n = self.bridge.n_modes();
+        for (i, &j) in self.bodies.wheels.iter().enumerate() {
+            let LoadModel::Oscillator { vehicle, g: grav } = &self.contacts[j].load else {
+                continue;
+            };
+            let x = self.contact_x(j, t);
+            let w = if self.bridge.on_span(x) {
+                self.bridge.deflection(&d[..n], x)
+            } else {
+                0.0
+            };
+            g[i] = vehicle.unclamped_wheel_force(*grav, d[n + self.bodies.first[j] + 1], w);
         }
     }
 
@@ -234,6 +316,11 @@ impl CoupledSystem {
                 .map(|(a, b)| a * b)
                 .sum(),
             u: if self.n_dof() > n { d[n] } else { 0.0 },
+            z: self
+                .bodies
+                .wheels
+                .first()
+                .map_or(0.0, |&j| d[n + self.bodies.first[j] + 1]),
             force: if on || has_body {
                 self.contact_force(t, d, dd)
             } else {
@@ -311,6 +398,12 @@ impl OdeProblem for CoupledSystem {
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()
     }
+    fn n_events(&self) -> usize {
+        self.bodies.wheels.len()
+    }
+    fn events(&self, t: f64, y: &[f64], g: &mut [f64]) {
+        self.wheel_events(t, &y[..self.n_dof()], g)
+    }
 }
 
 impl DenseSecondOrder for CoupledSystem {
@@ -338,6 +431,15 @@ impl DenseSecondOrder for CoupledSystem {
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()
+    }
+    fn n_events(&self) -> usize {
+        self.bodies.wheels.len()
+    }
+    fn events(&self, t: f64, u: &[f64], _v: &[f64], g: &mut [f64]) {
+        self.wheel_events(t, u, g)
+    }
+    fn handle_event(&mut self, e: &Event) {
+        self.in_contact[e.index] = e.rising;
     }
 }
 
@@ -368,9 +470,38 @@ impl CoupledSystem {
                     p[i] += lf * force * shapes[i].0;
                 }
             }
+            LoadModel::Oscillator { vehicle, g } if vehicle.has_wheel() => {
+                let b = n + self.bodies.first[j];
+                let i_wheel = self.bodies.wheels.iter().position(|&w| w == j);
+                let contact = i_wheel.is_none_or(|i| self.in_contact[i]);
+                let blocks = wheel_blocks(vehicle, contact);
+                for r in 0..2 {
+                    for q in 0..2 {
+                        m[(b + r, b + q)] = blocks[0][r][q];
+                        c[(b + r, b + q)] = blocks[1][r][q];
+                        k[(b + r, b + q)] = blocks[2][r][q];
+                    }
+                }
+                let weight = vehicle.total_mass() * g;
+                if !contact {
+                    p[b + 1] += weight;
+                    return;
+                }
+                // F = W + k_h (z − Σ φ_l q_l) on the beam (zero shapes off the span).
+                let kh = vehicle.contact_stiffness;
+                for i in 0..n {
+                    let fi = lf * shapes[i].0;
+                    p[i] += fi * weight;
+                    k[(i, b + 1)] = -fi * kh;
+                    k[(b + 1, i)] = -kh * shapes[i].0;
+                    for l in 0..n {
+                        k[(i, l)] += fi * kh * shapes[l].0;
+                    }
+                }
+            }
             LoadModel::Oscillator { vehicle, g } => {
                 let (cv, kv, mv) = (vehicle.damping, vehicle.stiffness, vehicle.mass);
-                let b = n + self.body[j];
+                let b = n + self.bodies.first[j];
                 m[(b, b)] = mv;
                 c[(b, b)] = cv;
                 k[(b, b)] = kv;

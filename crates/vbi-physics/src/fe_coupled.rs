@@ -15,16 +15,24 @@
 //! contact term, bordered by the body DOF: it is solved with the cached factor of A, a Schur
 //! complement on the body DOF and a Sherman–Morrison update (two banded solves per step, no
 //! refactoring). The convective term makes the system non-symmetric; the update does not care.
+//!
+//! A vehicle with a wheel has DOFs (u, z) and loads the beam through F = (M + m_w) g + k_h (z − Nᵀw)
+//! while in contact ([`crate::wheel`]): the beam gets k_h N Nᵀ, bordered by −k_h N on z (no
+//! damping and no convective term: the Hertz spring acts on w_c alone). Its 2×2 body block is
+//! eliminated the same way (a rank-one symmetric update). In the air the wheel carries
+//! (M + m_w) g and the beam nothing. The side of each wheel is kept and switched at its events
+//! (the sign changes of the unclamped force); the first-order form uses max(0, ·).
 
 use super::coupled::{
-    check_contacts, event_times, force_contacts, vehicle_contacts, Contact, LoadModel, Outputs,
+    check_contacts, event_times, force_contacts, vehicle_contacts, wheel_blocks, Bodies, Contact,
+    LoadModel, Outputs,
 };
 use super::fe_beam::{ContactShape, FeBeam};
 use super::moving_force::Motion;
 use super::{BridgeParams, VehicleParams};
 use vbi_core::{Error, Result};
 use vbi_solvers::banded::{BandedCholesky, SymBanded};
-use vbi_solvers::{OdeProblem, SecondOrderProblem};
+use vbi_solvers::{Event, OdeProblem, SecondOrderProblem};
 
 /// Factorizations kept per (a, b, c) combination.
 const CACHE: usize = 8;
@@ -35,31 +43,82 @@ pub struct FeCoupledSystem {
     pub beam: FeBeam,
     pub motion: Motion,
     contacts: Vec<Contact>,
-    /// Body index (among the sprung masses) of each contact.
-    body: Vec<usize>,
-    bodies: usize,
+    /// The body DOFs of the contacts.
+    bodies: Bodies,
+    /// Side of each wheel for the second-order form (in contact), switched at its events.
+    in_contact: Vec<bool>,
     m_factor: BandedCholesky,
     cache: Vec<([u64; 3], BandedCholesky)>,
 }
 
-/// One sprung mass's terms in the effective matrix a M + b C + c K at one time.
+/// One vehicle's terms in the effective matrix a M + b C + c K at one time, after its body DOFs
+/// are eliminated: the beam gets N (σ N + ρ N')ᵀ and the right-hand side r N.
 struct BodyTerms {
-    /// Index of the body DOF.
-    dof: usize,
     shape: ContactShape,
-    /// b c_v + c k, c c_v v, a M, a M + σ, right-hand side of the body row.
     sigma: f64,
     rho: f64,
-    am: f64,
-    d: f64,
-    h: f64,
+    r: f64,
+    body: BodyRows,
+}
+
+/// How a vehicle's body DOFs follow from the beam's solution x.
+enum BodyRows {
+    /// A sprung mass: y = (h + σ Nᵀx + ρ N'ᵀx) / d at `dof`.
+    Sprung {
+        dof: usize,
+        sigma: f64,
+        rho: f64,
+        d: f64,
+        h: f64,
+    },
+    /// A vehicle with a wheel: (u, z) = B⁻¹ (h + s e_z Nᵀx) at `dof`, `dof + 1` (s = 0 in the air).
+    Wheel {
+        dof: usize,
+        binv: [[f64; 2]; 2],
+        s: f64,
+        h: [f64; 2],
+    },
 }
 
 impl BodyTerms {
-    /// gᵀ z = σ Nᵀ z + ρ N'ᵀ z.
+    /// gᵀ z = σ Nᵀ z + ρ N'ᵀ z of the reduced beam term.
     fn g_dot(&self, z: &[f64]) -> f64 {
         self.sigma * self.shape.dot(z) + self.rho * self.shape.dot_slope(z)
     }
+
+    /// Writes the body DOFs of the solution from its beam part.
+    fn back_substitute(&self, x: &mut [f64], nb: usize) {
+        match self.body {
+            BodyRows::Sprung {
+                dof,
+                sigma,
+                rho,
+                d,
+                h,
+            } => {
+                let g = sigma * self.shape.dot(&x[..nb]) + rho * self.shape.dot_slope(&x[..nb]);
+                x[dof] = (h + g) / d;
+            }
+            BodyRows::Wheel { dof, binv, s, h } => {
+                let hz = h[1] + s * self.shape.dot(&x[..nb]);
+                x[dof] = binv[0][0] * h[0] + binv[0][1] * hz;
+                x[dof + 1] = binv[1][0] * h[0] + binv[1][1] * hz;
+            }
+        }
+    }
+}
+
+/// The inverse of a 2×2 matrix (None when singular).
+fn inverse2(m: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
+    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    let scale = m[0][0].abs().max(m[1][1].abs()).powi(2);
+    if !(det.is_finite() && det.abs() > 1e-14 * scale) {
+        return None;
+    }
+    Some([
+        [m[1][1] / det, -m[0][1] / det],
+        [-m[1][0] / det, m[0][0] / det],
+    ])
 }
 
 impl FeCoupledSystem {
@@ -71,14 +130,13 @@ impl FeCoupledSystem {
     /// Any number of contacts, contact j at x0 + v t − `contacts[j].offset`.
     pub fn with_contacts(beam: FeBeam, motion: Motion, contacts: Vec<Contact>) -> Result<Self> {
         motion.validate()?;
-        let body = check_contacts(&contacts)?;
-        let bodies = contacts.iter().filter(|c| is_body(&c.load)).count();
+        let bodies = check_contacts(&contacts)?;
         let m_factor = beam.mass_factor()?;
         Ok(FeCoupledSystem {
             beam,
             motion,
             contacts,
-            body,
+            in_contact: vec![true; bodies.wheels.len()],
             bodies,
             m_factor,
             cache: Vec::new(),
@@ -109,9 +167,25 @@ impl FeCoupledSystem {
         &self.contacts
     }
 
-    /// Number of second-order DOFs: the beam's, then one body per sprung mass.
+    /// Number of second-order DOFs: the beam's, then each vehicle's (u, and z with a wheel).
     pub fn n_dof(&self) -> usize {
-        self.beam.n_dof() + self.bodies
+        self.beam.n_dof() + self.bodies.dofs
+    }
+
+    /// The contacts that have a wheel (event i is a loss or a return of contact of wheel i).
+    pub fn wheel_contacts(&self) -> &[usize] {
+        &self.bodies.wheels
+    }
+
+    /// The DOF index of contact `j`'s vehicle (its u; z is the next one with a wheel).
+    pub fn body_dof(&self, j: usize) -> usize {
+        self.beam.n_dof() + self.bodies.first[j]
+    }
+
+    /// Is wheel `i` in contact on the second-order form's side?
+    fn wheel_side(&self, j: usize) -> bool {
+        let i = self.bodies.wheels.iter().position(|&w| w == j);
+        i.is_none_or(|i| self.in_contact[i])
     }
 
     /// Position of contact `j` at time t.
@@ -134,9 +208,13 @@ impl FeCoupledSystem {
         match &self.contacts[j].load {
             LoadModel::Force { p } => *p,
             LoadModel::Oscillator { vehicle, g } => {
-                let b = self.beam.n_dof() + self.body[j];
+                let b = self.body_dof(j);
                 let (w, wd) = self.contact_kinematics(&self.shape(j, t), d, dd);
-                vehicle.contact_force(*g, d[b], dd[b], w, wd)
+                if vehicle.has_wheel() {
+                    vehicle.wheel_force(*g, d[b + 1], w).0
+                } else {
+                    vehicle.contact_force(*g, d[b], dd[b], w, wd)
+                }
             }
         }
     }
@@ -154,7 +232,13 @@ impl FeCoupledSystem {
             let f = self.contact_force_of(j, t, d, dd);
             self.shape(j, t).add_to(f, &mut acc[..nb]);
             if let LoadModel::Oscillator { vehicle, g } = &self.contacts[j].load {
-                acc[nb + self.body[j]] = (vehicle.mass * g - f) / vehicle.mass;
+                let b = self.body_dof(j);
+                if vehicle.has_wheel() {
+                    let state = [d[b], dd[b], d[b + 1], dd[b + 1]];
+                    (acc[b], acc[b + 1]) = vehicle.wheel_accelerations(*g, state, f);
+                } else {
+                    acc[b] = (vehicle.mass * g - f) / vehicle.mass;
+                }
             }
         }
         let a = &mut acc[..nb];
@@ -183,7 +267,12 @@ impl FeCoupledSystem {
             t,
             w_mid: self.beam.deflection(&d[..nb], mid),
             a_mid: self.beam.deflection(&acc[..nb], mid),
-            u: if self.bodies > 0 { d[nb] } else { 0.0 },
+            u: if self.bodies.dofs > 0 { d[nb] } else { 0.0 },
+            z: self
+                .bodies
+                .wheels
+                .first()
+                .map_or(0.0, |&j| d[self.body_dof(j) + 1]),
             force: if on || is_body(&self.contacts[0].load) {
                 self.contact_force(t, d, dd)
             } else {
@@ -239,39 +328,82 @@ impl FeCoupledSystem {
         Ok(self.cache.len() - 1)
     }
 
-    /// The body rows of a M + b C + c K at t with right-hand side `rhs`.
+    /// The body rows of a M + b C + c K at t with right-hand side `rhs`, eliminated.
     fn body_terms(
         &self,
         t: f64,
         (a, b, c): (f64, f64, f64),
         rhs: &[f64],
     ) -> Result<Vec<BodyTerms>> {
-        let nb = self.beam.n_dof();
-        let mut terms = Vec::with_capacity(self.bodies);
+        let mut terms = Vec::with_capacity(self.contacts.len());
+        let singular = |j: usize| {
+            Error::Solver(format!(
+                "singular body rows of contact {j} in the effective matrix at t = {t}"
+            ))
+        };
         for (j, contact) in self.contacts.iter().enumerate() {
             let LoadModel::Oscillator { vehicle, .. } = &contact.load else {
                 continue;
             };
+            let dof = self.body_dof(j);
+            let shape = self.shape(j, t);
+            if vehicle.has_wheel() {
+                let contact = self.wheel_side(j);
+                let [bm, bc, bk] = wheel_blocks(vehicle, contact);
+                let blk = std::array::from_fn(|r| {
+                    std::array::from_fn(|q| a * bm[r][q] + b * bc[r][q] + c * bk[r][q])
+                });
+                let binv = inverse2(blk).ok_or_else(|| singular(j))?;
+                let s = if contact {
+                    c * vehicle.contact_stiffness
+                } else {
+                    0.0
+                };
+                let h = [rhs[dof], rhs[dof + 1]];
+                let yz = binv[1][0] * h[0] + binv[1][1] * h[1];
+                terms.push(BodyTerms {
+                    shape,
+                    sigma: s - s * s * binv[1][1],
+                    rho: 0.0,
+                    r: s * yz,
+                    body: BodyRows::Wheel { dof, binv, s, h },
+                });
+                continue;
+            }
             let sigma = b * vehicle.damping + c * vehicle.stiffness;
+            let rho = c * vehicle.damping * self.motion.speed;
             let am = a * vehicle.mass;
             let d = am + sigma;
             if d == 0.0 || !d.is_finite() {
-                return Err(Error::Solver(format!(
-                    "singular body row {j} of the effective matrix at t = {t}"
-                )));
+                return Err(singular(j));
             }
-            let dof = nb + self.body[j];
+            let kappa = am / d;
             terms.push(BodyTerms {
-                dof,
-                shape: self.shape(j, t),
-                sigma,
-                rho: c * vehicle.damping * self.motion.speed,
-                am,
-                d,
-                h: rhs[dof],
+                shape,
+                sigma: kappa * sigma,
+                rho: kappa * rho,
+                r: sigma * rhs[dof] / d,
+                body: BodyRows::Sprung {
+                    dof,
+                    sigma,
+                    rho,
+                    d,
+                    h: rhs[dof],
+                },
             });
         }
         Ok(terms)
+    }
+
+    /// The unclamped contact force of each wheel into `g` (see [`crate::wheel`]).
+    fn wheel_events(&self, t: f64, d: &[f64], g: &mut [f64]) {
+        for (i, &j) in self.bodies.wheels.iter().enumerate() {
+            let LoadModel::Oscillator { vehicle, g: grav } = &self.contacts[j].load else {
+                continue;
+            };
+            let w = self.shape(j, t).dot(d);
+            g[i] = vehicle.unclamped_wheel_force(*grav, d[self.body_dof(j) + 1], w);
+        }
     }
 }
 
@@ -288,8 +420,11 @@ impl SecondOrderProblem for FeCoupledSystem {
         self.beam.mass().mul(&x[..nb], &mut out[..nb]);
         for (j, c) in self.contacts.iter().enumerate() {
             if let LoadModel::Oscillator { vehicle, .. } = &c.load {
-                let b = nb + self.body[j];
+                let b = self.body_dof(j);
                 out[b] = vehicle.mass * x[b];
+                if vehicle.has_wheel() {
+                    out[b + 1] = vehicle.wheel_mass * x[b + 1];
+                }
             }
         }
     }
@@ -298,9 +433,14 @@ impl SecondOrderProblem for FeCoupledSystem {
         self.beam.damping().mul(&x[..nb], &mut out[..nb]);
         for (j, c) in self.contacts.iter().enumerate() {
             if let LoadModel::Oscillator { vehicle, .. } = &c.load {
-                let b = nb + self.body[j];
-                let s = self.shape(j, t);
+                let b = self.body_dof(j);
                 let cv = vehicle.damping;
+                if vehicle.has_wheel() {
+                    out[b] = cv * (x[b] - x[b + 1]);
+                    out[b + 1] = -out[b];
+                    continue;
+                }
+                let s = self.shape(j, t);
                 let nx = s.dot(&x[..nb]);
                 s.add_to(cv * (nx - x[b]), &mut out[..nb]);
                 out[b] = cv * (x[b] - nx);
@@ -313,9 +453,20 @@ impl SecondOrderProblem for FeCoupledSystem {
         let v = self.motion.speed;
         for (j, c) in self.contacts.iter().enumerate() {
             if let LoadModel::Oscillator { vehicle, .. } = &c.load {
-                let b = nb + self.body[j];
+                let b = self.body_dof(j);
                 let s = self.shape(j, t);
                 let (kv, cv) = (vehicle.stiffness, vehicle.damping);
+                if vehicle.has_wheel() {
+                    out[b] = kv * (x[b] - x[b + 1]);
+                    out[b + 1] = -out[b];
+                    if self.wheel_side(j) {
+                        let kh = vehicle.contact_stiffness;
+                        let rel = x[b + 1] - s.dot(&x[..nb]);
+                        s.add_to(-kh * rel, &mut out[..nb]);
+                        out[b + 1] += kh * rel;
+                    }
+                    continue;
+                }
                 let coupling = kv * s.dot(&x[..nb]) + cv * v * s.dot_slope(&x[..nb]);
                 s.add_to(coupling - kv * x[b], &mut out[..nb]);
                 out[b] = kv * x[b] - coupling;
@@ -328,14 +479,22 @@ impl SecondOrderProblem for FeCoupledSystem {
         for (j, c) in self.contacts.iter().enumerate() {
             let f = match &c.load {
                 LoadModel::Force { p } => *p,
+                LoadModel::Oscillator { vehicle, g } if vehicle.has_wheel() => {
+                    let weight = vehicle.total_mass() * g;
+                    if !self.wheel_side(j) {
+                        out[self.body_dof(j) + 1] = weight;
+                        continue;
+                    }
+                    weight
+                }
                 LoadModel::Oscillator { vehicle, g } => vehicle.mass * g,
             };
             self.shape(j, t).add_to(f, &mut out[..nb]);
         }
     }
     /// Solves (a M + b C + c K) x = rhs: the banded beam part A from the cached factor, each
-    /// body DOF eliminated (a Schur complement on its diagonal), and the rank-one contact terms
-    /// of the sprung masses on the span by a Woodbury update (one banded solve per contact).
+    /// vehicle's body DOFs eliminated (a Schur complement on its block), and the rank-one contact
+    /// terms of the vehicles on the span by a Woodbury update (one banded solve per contact).
     fn solve_combination(
         &mut self,
         t: f64,
@@ -347,24 +506,22 @@ impl SecondOrderProblem for FeCoupledSystem {
     ) -> Result<()> {
         let nb = self.beam.n_dof();
         let fi = self.factor(a, b, c)?;
-        if self.bodies == 0 {
+        if self.bodies.dofs == 0 {
             x.copy_from_slice(rhs);
             self.cache[fi].1.solve_in_place(x);
             return Ok(());
         }
-        // [[A + Σ N_j g_jᵀ, −σ_j N_j], [−g_jᵀ, d_j]] [x; y_j] = [f; h_j], g_j = σ_j N_j + ρ_j N'_j:
-        // (A + Σ κ_j N_j g_jᵀ) x = f + Σ (σ_j h_j / d_j) N_j with κ_j = a M_j / d_j.
+        // Each vehicle's body rows eliminated leave (A + Σ N_j g_jᵀ) x = f + Σ r_j N_j.
         let terms = self.body_terms(t, (a, b, c), rhs)?;
-        let kappa: Vec<f64> = terms.iter().map(|bt| bt.am / bt.d).collect();
         let fac = &self.cache[fi].1;
         let xb = &mut x[..nb];
         xb.copy_from_slice(&rhs[..nb]);
         for bt in &terms {
-            bt.shape.add_to(bt.sigma * bt.h / bt.d, xb);
+            bt.shape.add_to(bt.r, xb);
         }
         fac.solve_in_place(xb);
         let active: Vec<usize> = (0..terms.len())
-            .filter(|&i| terms[i].shape.len > 0 && kappa[i] != 0.0)
+            .filter(|&i| terms[i].shape.len > 0 && (terms[i].sigma != 0.0 || terms[i].rho != 0.0))
             .collect();
         if !active.is_empty() {
             let z: Vec<Vec<f64>> = active
@@ -376,26 +533,34 @@ impl SecondOrderProblem for FeCoupledSystem {
                     z
                 })
                 .collect();
-            let y = woodbury_coefficients(&terms, &kappa, &active, &z, xb, t)?;
+            let y = woodbury_coefficients(&terms, &active, &z, xb, t)?;
             for (zi, yi) in z.iter().zip(y) {
                 xb.iter_mut().zip(zi).for_each(|(x, z)| *x -= yi * z);
             }
         }
         for bt in &terms {
-            x[bt.dof] = (bt.h + bt.g_dot(&x[..nb])) / bt.d;
+            bt.back_substitute(x, nb);
         }
         Ok(())
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()
     }
+    fn n_events(&self) -> usize {
+        self.bodies.wheels.len()
+    }
+    fn events(&self, t: f64, u: &[f64], _v: &[f64], g: &mut [f64]) {
+        self.wheel_events(t, u, g)
+    }
+    fn handle_event(&mut self, e: &Event) {
+        self.in_contact[e.index] = e.rising;
+    }
 }
 
-/// y of the Woodbury update x = x_b − Σ y_j z_j: S y = r with S_ij = δ_ij + κ_i g_iᵀ z_j,
-/// r_i = κ_i g_iᵀ x_b (one contact: y = r / S, the Sherman–Morrison form).
+/// y of the Woodbury update x = x_b − Σ y_j z_j: S y = r with S_ij = δ_ij + g_iᵀ z_j,
+/// r_i = g_iᵀ x_b (one contact: y = r / S, the Sherman–Morrison form).
 fn woodbury_coefficients(
     terms: &[BodyTerms],
-    kappa: &[f64],
     active: &[usize],
     z: &[Vec<f64>],
     xb: &[f64],
@@ -407,13 +572,10 @@ fn woodbury_coefficients(
             "singular contact update of the effective matrix at t = {t}"
         ))
     };
-    let r: Vec<f64> = active
-        .iter()
-        .map(|&i| kappa[i] * terms[i].g_dot(xb))
-        .collect();
+    let r: Vec<f64> = active.iter().map(|&i| terms[i].g_dot(xb)).collect();
     let s = nalgebra::DMatrix::from_fn(m, m, |i, j| {
         let e = if i == j { 1.0 } else { 0.0 };
-        e + kappa[active[i]] * terms[active[i]].g_dot(&z[j])
+        e + terms[active[i]].g_dot(&z[j])
     });
     if m == 1 {
         let den = s[(0, 0)];
@@ -445,6 +607,12 @@ impl OdeProblem for FeCoupledSystem {
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.node_times()
+    }
+    fn n_events(&self) -> usize {
+        self.bodies.wheels.len()
+    }
+    fn events(&self, t: f64, y: &[f64], g: &mut [f64]) {
+        self.wheel_events(t, &y[..self.n_dof()], g)
     }
 }
 

@@ -5,19 +5,23 @@
 //! coupling (the seed's eq. 6 generalised to N modes) and closed-form references.
 //!
 //! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`] under
-//! any number of moving contacts ([`ContactPath`]); [`VehicleParams`] and [`VehicleStepper`];
-//! [`MovingForce`] and [`Motion`]; the FE beam [`FeBeam`] and its eigenmode form [`FeModes`];
+//! any number of moving contacts ([`ContactPath`]); [`VehicleParams`] and [`VehicleStepper`],
+//! and for a vehicle with a wheel on a unilateral contact [`WheelStepper`] ([`WheelState`]),
+//! exact between lift-offs and touch-downs; [`MovingForce`] and [`Motion`]; the FE beam [`FeBeam`] and its eigenmode form [`FeModes`];
 //! [`BridgeDynamics`] ([`ModalDynamics`], [`FeDynamics`] as [`AnyDynamics`]), the bridge as a
 //! stepped dynamical system for an FMU; the monolithic problems [`CoupledSystem`] and
 //! [`FeCoupledSystem`] with a list of contacts ([`coupled::Contact`]: moving forces and sprung
-//! masses, contact j at x0 + v t − d_j), solved by `vbi-solvers`, which knows nothing of bridges;
-//! trains of axle loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force
+//! masses, with or without a wheel, contact j at x0 + v t − d_j; each wheel's lift-off is an event
+//! of the problem), solved by `vbi-solvers`, which knows nothing of bridges; trains of axle loads
+//! [`Train`] (with the built-in HSLM-A1…A10; one vehicle per axle by [`axles`]) and their exact
+//! moving-force
 //! passages [`ExactPassage`] (peaks of deflection and acceleration for the sweeps). Every sub-step
 //! loop is bounded before it starts ([`sdof::bounded_substeps`]).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod axles;
 pub mod bridge;
 pub mod closed_form;
 pub mod contact;
@@ -33,6 +37,7 @@ pub mod passage_ode;
 pub mod sdof;
 pub mod train;
 pub mod vehicle;
+pub mod wheel;
 
 pub use bridge::{BridgeParams, ModalBridge, PointLoad, MAX_MODES};
 pub use contact::ContactPath;
@@ -46,3 +51,4 @@ pub use moving_force::{Motion, MovingForce};
 pub use passage::{ExactPassage, PassageOptions, PassagePeaks, PassageWork};
 pub use train::{Axle, Train};
 pub use vehicle::{VehicleParams, VehicleStepper};
+pub use wheel::{WheelState, WheelStepper};

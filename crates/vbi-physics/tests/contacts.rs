@@ -224,6 +224,7 @@ fn identical_sprung_masses_at_one_place_move_as_one_heavier_vehicle() {
         mass: 3.0 * v.mass,
         stiffness: 3.0 * v.stiffness,
         damping: 3.0 * v.damping,
+        ..v.clone()
     };
     let grid = Grid::new(0.0, 1.2, 0.002).unwrap();
     let close = |a: &[(f64, f64)], b: &[(f64, f64)], what: &str| {
