@@ -43,6 +43,9 @@
     <Unit name="N/m">
       <BaseUnit kg="1" s="-2"/>
     </Unit>
+    <Unit name="s">
+      <BaseUnit s="1"/>
+    </Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logEvents" description="Instantiation, mode changes, steps and state save/restore"/>
@@ -80,54 +83,92 @@
       <Real unit="m/s2" start="9.81"/>
     </ScalarVariable>
     <!-- index 7 -->
+    <ScalarVariable name="m_w" valueReference="6" causality="parameter" variability="fixed" initial="exact" description="Wheel (unsprung) mass; 0 with k_h = 0: no wheel (the seed&apos;s sprung mass)">
+      <Real unit="kg" start="0.0"/>
+    </ScalarVariable>
+    <!-- index 8 -->
+    <ScalarVariable name="k_h" valueReference="7" causality="parameter" variability="fixed" initial="exact" description="Wheel-rail contact stiffness (linearised Hertz, unilateral); &gt; 0 together with m_w">
+      <Real unit="N/m" start="0.0"/>
+    </ScalarVariable>
+    <!-- index 9 -->
     <ScalarVariable name="contact.w" valueReference="10" causality="input" variability="continuous" description="Track deflection under the contact, positive downward">
       <Real unit="m" start="0.0"/>
     </ScalarVariable>
-    <!-- index 8 -->
-    <ScalarVariable name="contact.v" valueReference="11" causality="input" variability="continuous" description="Total time derivative of the track deflection under the contact">
+    <!-- index 10 -->
+    <ScalarVariable name="contact.v" valueReference="11" causality="input" variability="continuous" description="Total time derivative of the track deflection under the contact (unused with a wheel)">
       <Real unit="m/s" start="0.0"/>
     </ScalarVariable>
-    <!-- index 9 -->
-    <ScalarVariable name="contact.F" valueReference="20" causality="output" variability="continuous" initial="calculated" description="Force on the track, positive downward: M g + c (ud - contact.v) + k (u - contact.w)">
+    <!-- index 11 -->
+    <ScalarVariable name="contact.F" valueReference="20" causality="output" variability="continuous" initial="calculated" description="Force on the track, positive downward: M g + c (ud - contact.v) + k (u - contact.w); with a wheel max(0, (M + m_w) g + k_h (z - contact.w))">
       <Real unit="N"/>
     </ScalarVariable>
-    <!-- index 10 -->
+    <!-- index 12 -->
     <ScalarVariable name="contact.x" valueReference="21" causality="output" variability="continuous" initial="calculated" description="Contact position x0 + v t">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 11 -->
+    <!-- index 13 -->
     <ScalarVariable name="contact.vx" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Contact speed v">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 12 -->
+    <!-- index 14 -->
     <ScalarVariable name="u" valueReference="23" causality="output" variability="continuous" initial="calculated" description="Body displacement from static equilibrium, positive downward">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 13 -->
+    <!-- index 15 -->
     <ScalarVariable name="ud" valueReference="24" causality="output" variability="continuous" initial="calculated" description="Body velocity">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 14 -->
+    <!-- index 16 -->
     <ScalarVariable name="a" valueReference="25" causality="output" variability="continuous" initial="calculated" description="Body acceleration">
       <Real unit="m/s2"/>
+    </ScalarVariable>
+    <!-- index 17 -->
+    <ScalarVariable name="z" valueReference="31" causality="output" variability="continuous" initial="calculated" description="Wheel displacement from static equilibrium, positive downward (contact.w without a wheel)">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- index 18 -->
+    <ScalarVariable name="zd" valueReference="32" causality="output" variability="continuous" initial="calculated" description="Wheel velocity (contact.v without a wheel)">
+      <Real unit="m/s"/>
+    </ScalarVariable>
+    <!-- index 19 -->
+    <ScalarVariable name="airborne_time" valueReference="33" causality="output" variability="continuous" initial="calculated" description="Time the wheel has spent out of contact so far">
+      <Real unit="s"/>
+    </ScalarVariable>
+    <!-- index 20 -->
+    <ScalarVariable name="lift_off_count" valueReference="34" causality="output" variability="discrete" initial="calculated" description="Number of losses of wheel-rail contact so far">
+      <Integer/>
+    </ScalarVariable>
+    <!-- index 21 -->
+    <ScalarVariable name="in_contact" valueReference="35" causality="output" variability="discrete" initial="calculated" description="1 while the wheel is on the track, 0 while it is in the air">
+      <Integer/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="9" dependencies="7 8"/>
-      <Unknown index="10" dependencies=""/>
-      <Unknown index="11" dependencies=""/>
+      <Unknown index="11" dependencies="9 10"/>
       <Unknown index="12" dependencies=""/>
       <Unknown index="13" dependencies=""/>
-      <Unknown index="14" dependencies="7 8"/>
+      <Unknown index="14" dependencies=""/>
+      <Unknown index="15" dependencies=""/>
+      <Unknown index="16" dependencies="9 10"/>
+      <Unknown index="17" dependencies="9"/>
+      <Unknown index="18" dependencies="10"/>
+      <Unknown index="19" dependencies=""/>
+      <Unknown index="20" dependencies=""/>
+      <Unknown index="21" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="9" dependencies="1 2 3 4 5 6 7 8"/>
-      <Unknown index="10" dependencies="1 2 3 4 5 6"/>
-      <Unknown index="11" dependencies="1 2 3 4 5 6"/>
-      <Unknown index="12" dependencies="1 2 3 4 5 6"/>
-      <Unknown index="13" dependencies="1 2 3 4 5 6"/>
+      <Unknown index="11" dependencies="1 2 3 4 5 6 7 8 9 10"/>
+      <Unknown index="12" dependencies="1 2 3 4 5 6 7 8"/>
+      <Unknown index="13" dependencies="1 2 3 4 5 6 7 8"/>
       <Unknown index="14" dependencies="1 2 3 4 5 6 7 8"/>
+      <Unknown index="15" dependencies="1 2 3 4 5 6 7 8"/>
+      <Unknown index="16" dependencies="1 2 3 4 5 6 7 8 9 10"/>
+      <Unknown index="17" dependencies="1 2 3 4 5 6 7 8 9"/>
+      <Unknown index="18" dependencies="1 2 3 4 5 6 7 8 10"/>
+      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8"/>
+      <Unknown index="20" dependencies="1 2 3 4 5 6 7 8"/>
+      <Unknown index="21" dependencies="1 2 3 4 5 6 7 8"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

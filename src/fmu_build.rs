@@ -109,7 +109,22 @@ contact.x = x0 + v t,   contact.vx = v</pre>\
              (zero-order hold unless input derivatives are set). <code>fmi2GetRealOutputDerivatives</code> \
              gives orders 1 and 2 of every output along that trajectory: the derivatives of \
              <code>contact.F</code> use the derivatives of <code>contact.w</code> and <code>contact.v</code> \
-             set on the FMU, so set those first.</p>"
+             set on the FMU, so set those first.</p>\
+             <p><b>With a wheel</b> (<code>m_w</code> &gt; 0 and <code>k_h</code> &gt; 0; both 0 is the model \
+             above, one without the other is an error) the suspension acts between the body u and the wheel z, \
+             and the wheel rests on the track through a linearised Hertz spring that only pushes:</p>\
+             <pre>M &uuml; = &minus;k (u &minus; z) &minus; c (u&#775; &minus; z&#775;)\n\
+m_w z&#776; = k (u &minus; z) + c (u&#775; &minus; z&#775;) + (M + m_w) g &minus; contact.F\n\
+contact.F = max(0, (M + m_w) g + k_h (z &minus; contact.w))</pre>\
+             <p>When the bracket would be negative the wheel has lifted off: it flies under gravity and the \
+             suspension until it meets the track again. Body and wheel are advanced exactly (the exponential of \
+             the linear system of each side under the quadratic input), and the side is switched at the roots \
+             of the bracket found inside the step, so the step has no discretisation error. Every loss and \
+             return of contact is logged with its time (category <code>logEvents</code>) and counted: \
+             <code>lift_off_count</code>, <code>in_contact</code> (Integer), <code>airborne_time</code>. \
+             <code>contact.v</code> is not used by the wheel (the Hertz spring has no damping); \
+             <code>z</code>, <code>zd</code> are the wheel's displacement and velocity (without a wheel: \
+             <code>contact.w</code>, <code>contact.v</code>).</p>"
         }
         ModelKind::MovingForce => {
             "<p>A constant force moving at constant speed:</p>\

@@ -28,35 +28,40 @@ enum Slot {
     Input(usize),
     /// A Real output.
     Output(usize),
+    /// An Integer output (discrete), index among the Integer outputs.
+    IntOutput(usize),
 }
 
 /// No slot (a value reference that is not in the table).
 const NO_SLOT: u32 = u32::MAX;
-const INDEX_BITS: u32 = (1 << 30) - 1;
+const INDEX_BITS: u32 = (1 << 29) - 1;
 /// The kind bits of [`Slot::Output`]: `packed ^ OUTPUT_BITS` is the index of an output and
-/// at least 2^30 for any other slot.
-const OUTPUT_BITS: u32 = 3 << 30;
+/// at least 2^29 for any other slot.
+const OUTPUT_BITS: u32 = 3 << 29;
 
 impl Slot {
-    /// Packed into a `u32`: the kind in the two top bits, the index below.
+    /// Packed into a `u32`: the kind in the three top bits, the index below.
     fn pack(self) -> u32 {
         let (kind, i) = match self {
             Slot::Real(i) => (0, i),
             Slot::Int(i) => (1, i),
             Slot::Input(i) => (2, i),
             Slot::Output(i) => (3, i),
+            Slot::IntOutput(i) => (4, i),
         };
-        (kind << 30) | i as u32
+        (kind << 29) | i as u32
     }
     #[inline]
     fn unpack(s: u32) -> Option<Slot> {
         let i = (s & INDEX_BITS) as usize;
-        match s >> 30 {
+        match s >> 29 {
             _ if s == NO_SLOT => None,
             0 => Some(Slot::Real(i)),
             1 => Some(Slot::Int(i)),
             2 => Some(Slot::Input(i)),
-            _ => Some(Slot::Output(i)),
+            3 => Some(Slot::Output(i)),
+            4 => Some(Slot::IntOutput(i)),
+            _ => None,
         }
     }
 }
@@ -108,6 +113,7 @@ pub struct Layout {
     ints: Vec<&'static Variable>,
     inputs: Vec<&'static Variable>,
     outputs: Vec<&'static Variable>,
+    int_outputs: Vec<&'static Variable>,
     /// For each input, the outputs that depend on it directly.
     affects: Vec<Mask>,
 }
@@ -125,6 +131,7 @@ impl Layout {
             ints: Vec::new(),
             inputs: Vec::new(),
             outputs: Vec::new(),
+            int_outputs: Vec::new(),
             affects: Vec::new(),
         };
         for v in table.vars() {
@@ -133,6 +140,9 @@ impl Layout {
                 (Causality::Parameter, VarType::Integer) => Slot::Int(push(&mut l.ints, v)),
                 (Causality::Input, VarType::Real) => Slot::Input(push(&mut l.inputs, v)),
                 (Causality::Output, VarType::Real) => Slot::Output(push(&mut l.outputs, v)),
+                (Causality::Output, VarType::Integer) => {
+                    Slot::IntOutput(push(&mut l.int_outputs, v))
+                }
                 other => panic!("{}: {other:?} variables are not supported", v.name),
             };
             let s = &mut l.slots[v.vr as usize];
@@ -168,6 +178,10 @@ impl Layout {
     /// The Real output rows, in the order of the output values.
     pub fn outputs(&self) -> &[&'static Variable] {
         &self.outputs
+    }
+    /// The Integer output rows, in the order of [`Glue::integer_output`]'s index.
+    pub fn int_outputs(&self) -> &[&'static Variable] {
+        &self.int_outputs
     }
 
     #[inline]
@@ -260,6 +274,14 @@ pub trait Glue: Sized + Send {
     fn set_state(&mut self, s: &[f64]) -> Result<()>;
     /// True when every state value is finite.
     fn state_is_finite(&self) -> bool;
+    /// The value of Integer output `i` (table order of the Integer outputs; discrete: constant
+    /// between steps).
+    fn integer_output(&self, _i: usize) -> i32 {
+        0
+    }
+    /// Hands the fully formatted messages of what happened in the last steps (a contact lost at
+    /// a time) to `sink`, once each; the instance logs them under `logEvents`.
+    fn drain_events(&mut self, _sink: &mut dyn FnMut(&str)) {}
 }
 
 /// The cached output values and which of them are stale.
@@ -450,7 +472,7 @@ impl<G: Glue> Model for TableModel<G> {
             }
             Some(Slot::Real(i)) => Ok(self.reals[i]),
             Some(Slot::Input(i)) => Ok(self.inputs[i].value),
-            Some(Slot::Int(_)) => Err(Error::Fmi(format!(
+            Some(Slot::Int(_) | Slot::IntOutput(_)) => Err(Error::Fmi(format!(
                 "value reference {vr} is an Integer variable"
             ))),
             None => Err(unknown_vr(vr)),
@@ -488,7 +510,7 @@ impl<G: Glue> Model for TableModel<G> {
             Some(Slot::Output(_)) => Err(Error::Fmi(format!(
                 "value reference {vr} is an output and cannot be set"
             ))),
-            Some(Slot::Int(_)) => Err(Error::Fmi(format!(
+            Some(Slot::Int(_) | Slot::IntOutput(_)) => Err(Error::Fmi(format!(
                 "value reference {vr} is an Integer variable"
             ))),
             None => Err(unknown_vr(vr)),
@@ -528,6 +550,10 @@ impl<G: Glue> Model for TableModel<G> {
     fn get_integer(&self, vr: u32) -> Result<i32> {
         match self.layout.slot(vr) {
             Some(Slot::Int(i)) => Ok(self.ints[i]),
+            Some(Slot::IntOutput(i)) => {
+                self.check_conflict()?;
+                Ok(self.glue.integer_output(i))
+            }
             Some(_) => Err(Error::Fmi(format!(
                 "value reference {vr} is a Real variable"
             ))),
@@ -538,6 +564,9 @@ impl<G: Glue> Model for TableModel<G> {
     fn check_integer(&self, vr: u32, v: i32) -> Result<()> {
         match self.layout.slot(vr) {
             Some(Slot::Int(i)) => self.check_param(self.layout.ints[i], v as f64),
+            Some(Slot::IntOutput(_)) => Err(Error::Fmi(format!(
+                "value reference {vr} is an output and cannot be set"
+            ))),
             Some(_) => Err(Error::Fmi(format!(
                 "value reference {vr} is a Real variable"
             ))),
@@ -615,6 +644,10 @@ impl<G: Glue> Model for TableModel<G> {
 
     fn ready(&self) -> Result<()> {
         self.check_conflict()
+    }
+
+    fn drain_events(&mut self, sink: &mut dyn FnMut(&str)) {
+        self.glue.drain_events(sink)
     }
 
     /// `[t, Real parameters…, inputs (packed)…, state…]` and the Integer parameters.

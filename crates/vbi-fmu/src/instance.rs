@@ -257,6 +257,10 @@ impl Model for AnyModel {
     fn reset(&mut self) {
         each!(self, m => m.reset())
     }
+    #[inline]
+    fn drain_events(&mut self, sink: &mut dyn FnMut(&str)) {
+        each!(self, m => m.drain_events(sink))
+    }
 }
 
 /// Log categories declared in every modelDescription.xml (name, description).
@@ -885,6 +889,13 @@ impl Instance {
             return Err(e);
         }
         self.model.set_time(t + h);
+        // What happened inside the step (a wheel lost contact at a time), as log lines.
+        let (logger, on) = (&self.logger, self.log_mask & cat_bit("logEvents") != 0);
+        self.model.drain_events(&mut |m| {
+            if on {
+                logger.log(fmi2Status::fmi2OK, "logEvents", m)
+            }
+        });
         // The model has checked its state; the outputs are checked where they are read
         // (`get_real`), so a step does not evaluate them all once more.
         Ok(())

@@ -24,6 +24,7 @@ pub enum Causality {
 pub enum Variability {
     Fixed,
     Tunable,
+    Discrete,
     Continuous,
 }
 
@@ -52,6 +53,7 @@ impl Variability {
         match self {
             Variability::Fixed => "fixed",
             Variability::Tunable => "tunable",
+            Variability::Discrete => "discrete",
             Variability::Continuous => "continuous",
         }
     }
@@ -213,6 +215,25 @@ impl Variable {
             description,
             depends_on,
             check: Check::Finite,
+        }
+    }
+
+    /// A discrete Integer output (initial = calculated), changing only at steps.
+    pub const fn int_output(name: &'static str, vr: u32, description: &'static str) -> Self {
+        Variable {
+            name,
+            vr,
+            ty: VarType::Integer,
+            causality: Causality::Output,
+            variability: Variability::Discrete,
+            initial: Initial::Calculated,
+            unit: "",
+            start: None,
+            min: None,
+            max: None,
+            description,
+            depends_on: &[],
+            check: Check::Bounds,
         }
     }
 

@@ -22,6 +22,7 @@ const UNITS: &[(&str, i32, i32, i32)] = &[
     ("N.s/m2", 1, -1, -1),
     ("N/m", 1, 0, -2),
     ("Pa", 1, -1, -2),
+    ("s", 0, 0, 1),
 ];
 
 /// Escapes text for an XML attribute.
