@@ -27,6 +27,18 @@ pub struct CosimResult {
     pub steps: usize,
     /// Wall time of the stepping loop alone (s).
     pub loop_seconds: f64,
+    /// The losses of contact each component with a wheel reported at the end (its outputs
+    /// `lift_off_count` and `airborne_time`).
+    pub contact_losses: Vec<WheelReport>,
+}
+
+/// What a component with a wheel reports at the end of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WheelReport {
+    pub component: String,
+    pub lift_offs: i32,
+    /// Time out of contact over the run (s).
+    pub airborne: f64,
 }
 
 impl CosimResult {
@@ -38,6 +50,7 @@ impl CosimResult {
         let f = self.column("F")?;
         let or_zero = |name: &str| self.column(name).unwrap_or_else(|| vec![0.0; w.len()]);
         let (u, a, wc) = (or_zero("u"), or_zero("a_mid"), or_zero("w_contact"));
+        let z = self.column("z");
         let rows = (0..w.len())
             .map(|i| Outputs {
                 t: self.grid.t(i),
@@ -47,11 +60,13 @@ impl CosimResult {
                 force: f[i],
                 x: x[i],
                 w_contact: wc[i],
+                z: z.as_ref().map_or(0.0, |z| z[i]),
             })
             .collect();
         Some(TimeSeries {
             rows,
             modal: Vec::new(),
+            wheel: z.is_some(),
         })
     }
 
@@ -125,7 +140,15 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
     let loop_seconds = t0.elapsed().as_secs_f64();
     let steps = m.n_steps();
     let rows = m.rows().to_vec();
+    let mut contact_losses = Vec::new();
     for s in m.slaves_mut() {
+        if s.description().variable("lift_off_count").is_some() {
+            contact_losses.push(WheelReport {
+                component: s.name().to_string(),
+                lift_offs: s.get_integer_by_name("lift_off_count")?,
+                airborne: s.get_real_by_name("airborne_time")?,
+            });
+        }
         s.terminate()?;
     }
     Ok(CosimResult {
@@ -134,6 +157,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         rows,
         steps,
         loop_seconds,
+        contact_losses,
     })
 }
 
@@ -364,8 +388,20 @@ pub fn builtin_system(
             "needs --vehicle oscillator (it replaces Vehicle.fmu)",
         ));
     }
+    if vehicle_fmu.is_some() && sc.train.is_some() {
+        return Err(Error::param(
+            "--vehicle-fmu",
+            "cannot be combined with --train (a train is vbi-cosim's own MovingForce or Vehicle per axle; couple your own train with --system)",
+        ));
+    }
     let dir = fmu_dir(fmu_dir_arg)?;
-    let mut spec = crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu);
+    let mut spec = match &sc.train {
+        None => crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu),
+        Some(t) => {
+            let bridge = bridge_fmu(&dir, t.axles.len(), fmu_dir_arg.is_some())?;
+            crate::systems::train_system(sc, kind, &dir, &bridge)?
+        }
+    };
     spec.restart_times.retain(|&t| t > 0.0 && t < t_end);
     let mut notes = Vec::new();
     if let Some(p) = vehicle_fmu {
@@ -551,6 +587,8 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
             (VehicleKind::Oscillator, "k") => sc.vehicle.stiffness = x,
             (VehicleKind::Oscillator, "c") => sc.vehicle.damping = x,
             (VehicleKind::Oscillator, "g") => sc.g = x,
+            (VehicleKind::Oscillator, "m_w") => sc.vehicle.wheel_mass = x,
+            (VehicleKind::Oscillator, "k_h") => sc.vehicle.contact_stiffness = x,
             (VehicleKind::Force, "P") => sc.force = Some(x),
             (_, other) => {
                 return Err(format!(
@@ -580,6 +618,52 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
         w_column,
         u_column,
     })
+}
+
+/// The Bridge FMU with `k` contacts in the FMU folder `dir`: `Bridge.fmu` for one, else
+/// `Bridge<k>.fmu`, built there (next to the others, moved in whole) when missing or older than
+/// the library; in a folder the user gave (`user_dir`) a missing one is an error saying how to
+/// build it.
+pub fn bridge_fmu(dir: &Path, k: usize, user_dir: bool) -> Result<PathBuf> {
+    let kind = crate::fmi2::ModelKind::Bridge(
+        crate::fmi2::instance::Contacts::new(k).map_err(|_| {
+            Error::param(
+                "--train",
+                format!(
+                    "has {k} axles; the Bridge FMU takes at most {} contacts (the monolithic `vbi simulate --train` takes any number)",
+                    crate::fmi2::bridge::MAX_CONTACTS
+                ),
+            )
+        })?,
+    );
+    let path = dir.join(format!("{}.fmu", kind.file_stem()));
+    if user_dir {
+        if !path.is_file() {
+            return Err(Error::param(
+                "--fmu-dir",
+                format!(
+                    "{} has no {} for the train's {k} axles; build it with `vbi fmu build --contacts {k} --out {}`",
+                    dir.display(),
+                    kind.file_stem(),
+                    dir.display()
+                ),
+            ));
+        }
+        return Ok(path);
+    }
+    let so = crate::fmu_build::find_cdylib()?;
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if matches!((modified(&path), modified(&so)), (Some(a), Some(b)) if a >= b) {
+        return Ok(path);
+    }
+    let tmp = dir.with_file_name(format!("vbi-fmu-cache.tmp-{}-{k}", std::process::id()));
+    let built = crate::fmu_build::build_fmus_of(&[kind], &tmp)?;
+    for p in built {
+        std::fs::rename(&p, &path)
+            .map_err(|e| Error::io(format!("cannot move {} into the cache", p.display()), e))?;
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(path)
 }
 
 /// The FMU folder: `dir` if given (must hold the three FMUs), else a cache next to the cdylib,

@@ -5,9 +5,10 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_non_negative, check_positive, Error, Result};
+use crate::physics::coupled::{force_contacts, vehicle_contacts, Contact};
 use crate::physics::{
     BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, LoadModel, ModalBridge,
-    Motion, VehicleParams,
+    Motion, Train, VehicleParams,
 };
 
 /// A bridge gives its damping as `c` or `zeta` and its stiffness as `E`, `I` or `f1`, not both.
@@ -55,6 +56,11 @@ pub struct Scenario {
     /// Amplitude of the moving force (N); default M g.
     #[serde(rename = "P")]
     pub force: Option<f64>,
+    /// A train instead of the one vehicle or force: axle j at x0 + v t − d_j with load P_j, each
+    /// a moving force or a vehicle of the axle's mass ([`crate::physics::axles`]). Set from the
+    /// command line (`--train`), not read from scenario files.
+    #[serde(skip)]
+    pub train: Option<Train>,
 }
 
 impl Default for Scenario {
@@ -68,6 +74,7 @@ impl Default for Scenario {
             speed_kmh: 160.0,
             x0: 0.0,
             force: None,
+            train: None,
         }
     }
 }
@@ -137,6 +144,9 @@ impl Scenario {
         if let Some(p) = self.force {
             check_positive("P", p)?;
         }
+        if let Some(t) = &self.train {
+            t.validate()?;
+        }
         self.check_crossing()
     }
 
@@ -192,29 +202,62 @@ impl Scenario {
         }
     }
 
+    /// The contacts that cross: the one vehicle or force, or the train's axles (moving forces
+    /// of their loads, or one vehicle per axle, [`crate::physics::axles::axle_vehicles`]).
+    pub fn contacts(&self, force: bool) -> Result<Vec<Contact>> {
+        Ok(match (&self.train, force) {
+            (None, _) => vec![Contact {
+                offset: 0.0,
+                load: self.load_model(force),
+            }],
+            (Some(t), true) => force_contacts(&t.contacts()),
+            (Some(t), false) => vehicle_contacts(
+                &crate::physics::axles::axle_vehicles(t, &self.vehicle, self.g)?,
+                self.g,
+            ),
+        })
+    }
+
     /// The monolithic system of this case on the modal bridge (seed eq. 6 for N modes).
     pub fn coupled_system(&self, force: bool) -> Result<CoupledSystem> {
         self.validate()?;
         let bridge = ModalBridge::new(self.bridge.clone())?;
-        CoupledSystem::new(bridge, self.load_model(force), self.motion())
+        CoupledSystem::with_contacts(bridge, self.motion(), self.contacts(force)?)
     }
 
     /// The monolithic system of this case on the FE bridge of `opts`.
     pub fn fe_coupled_system(&self, force: bool, opts: &FeOptions) -> Result<FeCoupledSystem> {
         self.validate()?;
         let beam = FeBeam::new(&self.bridge, opts)?;
-        FeCoupledSystem::new(beam, self.load_model(force), self.motion())
+        FeCoupledSystem::with_contacts(beam, self.motion(), self.contacts(force)?)
     }
 
-    /// Moving force amplitude (P, default M g).
+    /// Moving force amplitude (P, default M g; (M + m_w) g, the axle load, with a wheel).
     pub fn force_amplitude(&self) -> f64 {
-        self.force.unwrap_or(self.vehicle.mass * self.g)
+        self.force.unwrap_or(self.vehicle.total_mass() * self.g)
     }
 
-    /// Time at which the contact leaves the span (None when it never moves).
+    /// Distance from the first to the last axle (m; 0 without a train).
+    pub fn train_length(&self) -> f64 {
+        self.train.as_ref().map_or(0.0, Train::length)
+    }
+
+    /// The largest static midspan deflection of what crosses (m): P L³/(48 E I) for one load of
+    /// `kind` (a vehicle's (M + m_w) g), the train's maximum over its positions for a train.
+    pub fn static_deflection(&self, force: bool) -> f64 {
+        match &self.train {
+            Some(t) => crate::physics::axles::static_midspan_peak(t, &self.bridge),
+            None if force => self.bridge.static_midspan(self.force_amplitude()),
+            None => self
+                .bridge
+                .static_midspan(self.vehicle.total_mass() * self.g),
+        }
+    }
+
+    /// Time at which the (last) contact leaves the span (None when it never moves).
     pub fn exit_time(&self) -> Option<f64> {
         self.motion()
-            .time_at(self.bridge.length)
+            .time_at(self.bridge.length + self.train_length())
             .filter(|t| *t > 0.0)
     }
 

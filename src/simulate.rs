@@ -71,6 +71,32 @@ impl VehicleKind {
     }
 }
 
+/// What crosses in scenario `sc` as `kind`, for headers: `force`, `oscillator`, `wheel (m_w =
+/// 2200 kg, k_h = 2.29e9 N/m)`, and for a train `… per axle, train HSLM-A1 (50 axles over
+/// 397.5 m)`.
+pub fn describe_load(sc: &Scenario, kind: VehicleKind) -> String {
+    let v = &sc.vehicle;
+    let one = match kind {
+        VehicleKind::Oscillator if v.has_wheel() => format!(
+            "wheel (m_w = {} kg, k_h = {:e} N/m)",
+            crate::cosim::short(v.wheel_mass),
+            v.contact_stiffness
+        ),
+        k => k.name().to_string(),
+    };
+    let Some(t) = &sc.train else { return one };
+    let each = match kind {
+        VehicleKind::Force => "moving forces".to_string(),
+        VehicleKind::Oscillator => format!("{one} per axle"),
+    };
+    format!(
+        "{each}, train {} ({} axles over {} m)",
+        t.name,
+        t.axles.len(),
+        crate::cosim::short(t.length())
+    )
+}
+
 /// Bridge model.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum BridgeKind {
@@ -190,6 +216,8 @@ pub struct TimeSeries {
     pub rows: Vec<Outputs>,
     /// Modal coordinates q_1..q_N of every row, row after row (empty for the FE bridge).
     pub modal: Vec<f64>,
+    /// The vehicle has a wheel: the CSV gets its displacement `z`.
+    pub wheel: bool,
 }
 
 impl TimeSeries {
@@ -204,14 +232,18 @@ impl TimeSeries {
         self.modal.get(i * n..(i + 1) * n).unwrap_or(&[])
     }
 
-    /// Writes `t,w_mid,u,F,w_contact,x,a_mid,q1..qN` (no q columns for the FE bridge), every
-    /// number in its shortest form that reads back to the same f64.
+    /// Writes `t,w_mid,u,F,w_contact,x,a_mid` (then `z` for a vehicle with a wheel) and
+    /// `q1..qN` (none for the FE bridge), every number in its shortest form that reads back to
+    /// the same f64.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let f = std::fs::File::create(path)
             .map_err(|e| Error::io(format!("cannot create {}", path.display()), e))?;
         let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
         let io = |e| Error::io(format!("writing {}", path.display()), e);
         let mut line = String::from("t,w_mid,u,F,w_contact,x,a_mid");
+        if self.wheel {
+            line.push_str(",z");
+        }
         for i in 1..=self.n_modal() {
             line.push_str(&format!(",q{i}"));
         }
@@ -223,6 +255,10 @@ impl TimeSeries {
             for v in [r.w_mid, r.u, r.force, r.w_contact, r.x, r.a_mid] {
                 line.push(',');
                 line.push_str(buf.format(v));
+            }
+            if self.wheel {
+                line.push(',');
+                line.push_str(buf.format(r.z));
             }
             for v in self.modal_row(i) {
                 line.push(',');
@@ -245,44 +281,137 @@ pub struct Summary {
     pub free_amplitude: f64,
     /// Largest |u| (m).
     pub peak_u: f64,
-    /// M g L³ / (48 E I) (P L³ / (48 E I) for the moving force), m.
+    /// M g L³ / (48 E I) (P L³ / (48 E I) for the moving force, (M + m_w) g L³ / (48 E I) with a
+    /// wheel, the largest over the positions of a train), m.
     pub static_deflection: f64,
+    /// What [`Summary::static_deflection`] is, for the printed summary.
+    pub static_label: &'static str,
     /// peak_w_mid / static_deflection.
     pub amplification: f64,
     /// Time the contact leaves the span (s), if it does within the run.
     pub t_exit: Option<f64>,
+    /// Losses of wheel–rail contact (a vehicle with a wheel).
+    pub contact: ContactLoss,
+}
+
+/// The losses of wheel–rail contact of a run: from the integrators' events (exact times) in
+/// [`simulate`], from the sampled contact force otherwise ([`Summary::of`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactLoss {
+    /// The run has wheels (a sprung mass alone, or a force, cannot lose contact).
+    pub wheels: bool,
+    /// Lift-offs over the run (all wheels).
+    pub lift_offs: usize,
+    /// Time of the first lift-off and its contact (axle, 0-based).
+    pub first: Option<(f64, usize)>,
+    /// Time in the air summed over the flights (s), and the longest flight (s).
+    pub airborne: f64,
+    pub longest: f64,
+    /// Some wheel is still in the air at the end of the run.
+    pub in_air_at_end: bool,
+    /// The times come from the sampled force (grid resolution), not from located events.
+    pub sampled: bool,
+}
+
+impl ContactLoss {
+    /// From (time, contact, lost) changes in time order, over a run ending at `t_end`.
+    pub fn from_changes(changes: &[(f64, usize, bool)], t_end: f64, wheels: bool) -> Self {
+        let mut c = ContactLoss {
+            wheels,
+            ..Default::default()
+        };
+        let mut left: std::collections::BTreeMap<usize, f64> = Default::default();
+        for &(t, j, lost) in changes {
+            if lost {
+                c.lift_offs += 1;
+                c.first.get_or_insert((t, j));
+                left.insert(j, t);
+            } else if let Some(t0) = left.remove(&j) {
+                c.airborne += t - t0;
+                c.longest = c.longest.max(t - t0);
+            }
+        }
+        c.in_air_at_end = !left.is_empty();
+        for t0 in left.into_values() {
+            c.airborne += t_end - t0;
+            c.longest = c.longest.max(t_end - t0);
+        }
+        c
+    }
+
+    /// The summary line: "none", or the count, the first time and the time in the air.
+    pub fn describe(&self) -> String {
+        let Some((t, j)) = self.first else {
+            return "none (the wheel stays on the track)".into();
+        };
+        let axle = if self.in_air_at_end {
+            ", a wheel still in the air at the end".to_string()
+        } else {
+            String::new()
+        };
+        format!(
+            "{} lift-off(s), the first at t = {t:.6} s (contact {}){}, {:.3} ms in the air in total, longest flight {:.3} ms{axle}",
+            self.lift_offs,
+            j + 1,
+            if self.sampled { " (sampled on the grid)" } else { "" },
+            self.airborne * 1e3,
+            self.longest * 1e3
+        )
+    }
 }
 
 /// A [`Summary`] taken one output at a time (every grid point of a run, recorded or not).
 #[derive(Clone, Debug)]
 pub struct SummaryBuilder {
     s: Summary,
-    length: f64,
+    /// Span plus train length: the first contact's x while some contact is on the span.
+    reach: f64,
     exit: Option<f64>,
     last_t: f64,
+    /// (time, lost) of the first contact's sampled force changing between 0 and > 0.
+    sampled: Vec<(f64, usize, bool)>,
+    last_force: Option<f64>,
 }
 
 impl SummaryBuilder {
     pub fn new(sc: &Scenario, kind: VehicleKind) -> Self {
-        let static_force = match kind {
-            VehicleKind::Oscillator => sc.vehicle.mass * sc.g,
-            VehicleKind::Force => sc.force_amplitude(),
-        };
+        let force = kind == VehicleKind::Force;
         SummaryBuilder {
             s: Summary {
-                static_deflection: sc.bridge.static_midspan(static_force),
+                static_deflection: sc.static_deflection(force),
+                static_label: match (&sc.train, force, sc.vehicle.has_wheel()) {
+                    (Some(_), _, _) => "max static deflection of the train ",
+                    (None, true, _) => "static deflection P L^3/(48 E I)   ",
+                    (None, false, true) => "static deflection (M+m_w)g L^3/48EI",
+                    (None, false, false) => "static deflection M g L^3/(48 E I) ",
+                },
                 peak_w_mid: f64::NEG_INFINITY,
+                contact: ContactLoss {
+                    wheels: !force && sc.vehicle.has_wheel(),
+                    ..Default::default()
+                },
                 ..Default::default()
             },
-            length: sc.bridge.length,
+            reach: sc.bridge.length + sc.train_length(),
             exit: sc.exit_time(),
             last_t: f64::NEG_INFINITY,
+            sampled: Vec::new(),
+            last_force: None,
         }
     }
 
     pub fn push(&mut self, r: &Outputs) {
+        if self.s.contact.wheels {
+            let airborne = r.force == 0.0;
+            if let Some(f) = self.last_force {
+                if (f == 0.0) != airborne {
+                    self.sampled.push((r.t, 0, airborne));
+                }
+            }
+            self.last_force = Some(r.force);
+        }
         let s = &mut self.s;
-        let on = self.length >= r.x && r.x >= 0.0;
+        let on = self.reach >= r.x && r.x >= 0.0;
         if on && r.w_mid > s.peak_w_mid {
             s.peak_w_mid = r.w_mid;
             s.t_peak = r.t;
@@ -296,6 +425,12 @@ impl SummaryBuilder {
 
     pub fn finish(self) -> Summary {
         let mut s = self.s;
+        if s.contact.wheels {
+            s.contact = ContactLoss {
+                sampled: true,
+                ..ContactLoss::from_changes(&self.sampled, self.last_t, true)
+            };
+        }
         s.t_exit = self.exit.filter(|t| self.last_t >= *t);
         if !s.peak_w_mid.is_finite() {
             s.peak_w_mid = 0.0;
@@ -349,6 +484,9 @@ pub fn simulate_with(
     let force = kind == VehicleKind::Force;
     let plan = Plan::new(sc, opts)?;
     let mut warnings = plan.warnings(sc, opts);
+    if !force && opts.method != Method::Rk45 {
+        warnings.extend(wheel_resolution(sc, opts.dt / opts.substeps as f64));
+    }
     let mut rec = Recorder::new(sc, kind, opts, &plan, &mut *hooks.progress);
     match &opts.bridge {
         BridgeKind::Modal => {
@@ -553,6 +691,25 @@ fn mode_resolution(sc: &Scenario, opts: &SimOptions, h: f64) -> Option<String> {
     ))
 }
 
+/// The vehicle's fastest mode against a fixed step `h`: with a wheel the body and wheel on the
+/// track (the contact mode, ~170 Hz for the wheel preset), which the contact force follows.
+fn wheel_resolution(sc: &Scenario, h: f64) -> Option<String> {
+    let v = &sc.vehicle;
+    if !v.has_wheel() {
+        return None;
+    }
+    let w = v.omega_max();
+    let per_period = 2.0 * std::f64::consts::PI / (w * h);
+    (per_period < MIN_STEPS_PER_PERIOD).then(|| {
+        format!(
+            "step dt/substeps = {h:.3e} s resolves the wheel's contact mode poorly: {} Hz (body and wheel on the track, k_h = {:e} N/m) gets {per_period:.2} steps per period (>= {MIN_STEPS_PER_PERIOD} keep its period error near 3 %), so the contact force and any lift-off are wrong; use steps <= {:.3e} s or --method rk45",
+            crate::cosim::short(w / (2.0 * std::f64::consts::PI)),
+            v.contact_stiffness,
+            2.0 * std::f64::consts::PI / (w * MIN_STEPS_PER_PERIOD)
+        )
+    })
+}
+
 /// RK45 on stiff modes: refused when even its stability-limited step count exceeds the step
 /// budget, warned about up front when that count is large (minutes of work).
 fn check_stiff<P: OdeProblem>(
@@ -602,6 +759,8 @@ fn check_stiff<P: OdeProblem>(
 struct Recorder<'a> {
     ts: TimeSeries,
     summary: SummaryBuilder,
+    /// (time, contact, lost) of every located loss and return of wheel contact.
+    changes: Vec<(f64, usize, bool)>,
     stride: usize,
     n: usize,
     i: usize,
@@ -625,8 +784,10 @@ impl<'a> Recorder<'a> {
             ts: TimeSeries {
                 rows: Vec::with_capacity(plan.rows),
                 modal: Vec::with_capacity(plan.rows * nq),
+                wheel: kind == VehicleKind::Oscillator && sc.vehicle.has_wheel(),
             },
             summary: SummaryBuilder::new(sc, kind),
+            changes: Vec::new(),
             stride: plan.stride,
             n: plan.grid.n,
             i: 0,
@@ -654,7 +815,19 @@ impl<'a> Recorder<'a> {
         if let Some(p) = self.progress.as_mut() {
             p(1.0);
         }
-        (self.ts, self.summary.finish())
+        let t_end = self.ts.rows.last().map_or(0.0, |r| r.t);
+        let mut s = self.summary.finish();
+        if s.contact.wheels {
+            s.contact = ContactLoss::from_changes(&self.changes, t_end, true);
+        }
+        (self.ts, s)
+    }
+
+    /// Records the events of a run as losses (a falling event function) and returns of contact
+    /// of the contacts `wheels` (event i is wheel i).
+    fn events(&mut self, events: &[crate::solvers::Event], wheels: &[usize]) {
+        self.changes
+            .extend(events.iter().map(|e| (e.t, wheels[e.index], !e.rising)));
     }
 }
 
@@ -714,20 +887,20 @@ fn integrate_modal(
     let nd = sys.n_dof();
     let nq = sys.bridge.n_modes();
     let y0 = vec![0.0; 2 * nd];
+    let mut events = Vec::new();
+    let on_event = |e: &crate::solvers::Event| events.push(*e);
     match opts.method {
         Method::Rk45 => {
-            dopri5::integrate(sys, &y0, grid, &dopri5_options(opts), |t, y| {
-                rec.push(sys.outputs(t, y), &y[..nq])
-            })?;
+            let observe = |t, y: &[f64]| rec.push(sys.outputs(t, y), &y[..nq]);
+            dopri5::integrate_events(sys, &y0, grid, &dopri5_options(opts), observe, on_event)?;
         }
         Method::Rk4 => {
-            rk4::integrate(sys, &y0, grid, opts.substeps, |t, y| {
-                rec.push(sys.outputs(t, y), &y[..nq])
-            })?;
+            let observe = |t, y: &[f64]| rec.push(sys.outputs(t, y), &y[..nq]);
+            rk4::integrate_events(sys, &y0, grid, opts.substeps, observe, on_event)?;
         }
         Method::Newmark => {
             let mut dense = newmark::Dense::new(sys.clone());
-            newmark::integrate(
+            newmark::integrate_events(
                 &mut dense,
                 opts.newmark,
                 &y0[..nd],
@@ -735,9 +908,11 @@ fn integrate_modal(
                 grid,
                 opts.substeps,
                 |t, u, v, a| rec.push(sys.outputs_with(t, u, v, a), &u[..nq]),
+                on_event,
             )?;
         }
     }
+    rec.events(&events, sys.wheel_contacts());
     Ok(())
 }
 
@@ -750,21 +925,22 @@ fn integrate_fe(
 ) -> Result<()> {
     let nd = sys.n_dof();
     let y0 = vec![0.0; 2 * nd];
+    let wheels = sys.wheel_contacts().to_vec();
+    let mut events = Vec::new();
+    let on_event = |e: &crate::solvers::Event| events.push(*e);
     match opts.method {
         Method::Rk45 => {
-            dopri5::integrate(&sys, &y0, grid, &dopri5_options(opts), |t, y| {
-                rec.push(sys.outputs(t, y), &[])
-            })?;
+            let observe = |t, y: &[f64]| rec.push(sys.outputs(t, y), &[]);
+            dopri5::integrate_events(&sys, &y0, grid, &dopri5_options(opts), observe, on_event)?;
         }
         Method::Rk4 => {
-            rk4::integrate(&sys, &y0, grid, opts.substeps, |t, y| {
-                rec.push(sys.outputs(t, y), &[])
-            })?;
+            let observe = |t, y: &[f64]| rec.push(sys.outputs(t, y), &[]);
+            rk4::integrate_events(&sys, &y0, grid, opts.substeps, observe, on_event)?;
         }
         Method::Newmark => {
             let observer = sys.clone();
             let mut sys = sys;
-            newmark::integrate(
+            newmark::integrate_events(
                 &mut sys,
                 opts.newmark,
                 &y0[..nd],
@@ -772,9 +948,11 @@ fn integrate_fe(
                 grid,
                 opts.substeps,
                 |t, u, v, a| rec.push(observer.outputs_with(t, u, v, a), &[]),
+                on_event,
             )?;
         }
     }
+    rec.events(&events, &wheels);
     Ok(())
 }
 
@@ -797,8 +975,10 @@ fn bare_recorder(grid: &Grid, nq: usize) -> Recorder<'static> {
         ts: TimeSeries {
             rows: Vec::with_capacity(grid.n + 1),
             modal: Vec::with_capacity((grid.n + 1) * nq),
+            wheel: false,
         },
         summary: SummaryBuilder::new(&Scenario::default(), VehicleKind::Force),
+        changes: Vec::new(),
         stride: 1,
         n: grid.n,
         i: 0,

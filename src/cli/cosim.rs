@@ -262,6 +262,9 @@ pub fn run(a: CosimArgs) -> Result<()> {
     );
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         super::simulate::print_summary(&Summary::of(&ts, &c.scenario, c.kind));
+        if c.kind == VehicleKind::Oscillator && c.scenario.vehicle.has_wheel() {
+            print_wheel_reports(&res.contact_losses);
+        }
     }
     if !a.no_compare {
         compare(&res, &setup, &grid)?;
@@ -278,11 +281,25 @@ pub fn run(a: CosimArgs) -> Result<()> {
     Ok(())
 }
 
+/// The Vehicle FMUs' own count of their losses of contact (exact times inside their steps).
+fn print_wheel_reports(reports: &[crate::cosim::WheelReport]) {
+    let n: i32 = reports.iter().map(|r| r.lift_offs).sum();
+    let air: f64 = reports.iter().map(|r| r.airborne).sum();
+    let who = match reports {
+        [one] => format!("the {} FMU reports", one.component),
+        _ => format!("the {} Vehicle FMUs report", reports.len()),
+    };
+    println!(
+        "  {who}: {n} lift-off(s), {:.3} ms in the air in total (lift_off_count, airborne_time)",
+        air * 1e3
+    );
+}
+
 fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid) {
     match &setup.case {
         Ok(c) => println!(
             "vbi cosim: {} at {} km/h, {}, {}, H = {} s, extrapolation {}",
-            c.kind.name(),
+            crate::simulate::describe_load(&c.scenario, c.kind),
             short(c.scenario.speed_kmh),
             c.bridge.describe(c.scenario.bridge.n_modes),
             opts.algorithm.name(),

@@ -54,12 +54,15 @@ pub enum VehicleArg {
     Oscillator,
     /// Moving concentrated force P = M g.
     Force,
+    /// The sprung mass on a wheel (m_w = 2200 kg) with a unilateral contact (k_h = 2.29e9 N/m)
+    /// unless the scenario gives m_w and k_h.
+    Wheel,
 }
 
 impl From<VehicleArg> for VehicleKind {
     fn from(v: VehicleArg) -> Self {
         match v {
-            VehicleArg::Oscillator => VehicleKind::Oscillator,
+            VehicleArg::Oscillator | VehicleArg::Wheel => VehicleKind::Oscillator,
             VehicleArg::Force => VehicleKind::Force,
         }
     }
@@ -173,6 +176,12 @@ pub struct ScenarioArgs {
     /// Scenario JSON file (default: the seed's Table 1).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// A train instead of one vehicle: `hslm-a1` … `hslm-a10` or a train file (JSON axle list,
+    /// d in m behind the first axle, P in N). With --vehicle force the axles are moving forces;
+    /// with oscillator or wheel each axle is a vehicle of mass P/g (suspension scaled to keep
+    /// its frequency and damping ratio).
+    #[arg(long, value_name = "FILE.json|hslm-aN")]
+    pub train: Option<String>,
 }
 
 impl ScenarioArgs {
@@ -193,6 +202,12 @@ impl ScenarioArgs {
         }
         if let Some(n) = self.modes {
             sc.bridge.n_modes = n;
+        }
+        if self.vehicle == VehicleArg::Wheel {
+            sc.vehicle = sc.vehicle.with_preset_wheel();
+        }
+        if let Some(t) = &self.train {
+            sc.train = Some(load_train(t)?);
         }
         if let Some(t) = self.t_end {
             if !(t.is_finite() && t > 0.0) {
@@ -217,6 +232,30 @@ impl ScenarioArgs {
         })?;
         Ok(sc)
     }
+}
+
+/// The train of `--train`: a built-in `hslm-aN` or a file holding exactly one train.
+pub fn load_train(spec: &str) -> Result<crate::physics::Train> {
+    let flag = |e: Error| match e {
+        Error::InvalidParameter { field, reason } if field == "train" => {
+            Error::param("--train", reason)
+        }
+        other => other,
+    };
+    if let Some(t) = crate::physics::Train::builtin(spec) {
+        return t.map_err(flag);
+    }
+    let mut trains = crate::sweep::input::load_trains(std::path::Path::new(spec))?;
+    if trains.len() != 1 {
+        return Err(Error::param(
+            "--train",
+            format!(
+                "{spec} holds {} trains; give one (vbi sweep takes several)",
+                trains.len()
+            ),
+        ));
+    }
+    Ok(trains.remove(0))
 }
 
 /// Parses the command line and runs it; returns the process exit code.

@@ -111,7 +111,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let kind: VehicleKind = a.scenario.vehicle.into();
     println!(
         "vbi simulate: {} at {} km/h, {}, {}, dt = {} s",
-        kind.name(),
+        crate::simulate::describe_load(&sc, kind),
         sc.speed_kmh,
         opts.bridge.describe(sc.bridge.n_modes),
         opts.method.name(),
@@ -184,12 +184,15 @@ pub fn print_summary(s: &Summary) {
         "  peak body displacement |u|          : {:.4} mm",
         s.peak_u * 1e3
     );
-    println!(
-        "  static deflection M g L^3/(48 E I)  : {:.4} mm",
-        s.static_deflection * 1e3
-    );
+    println!("  {} : {:.4} mm", s.static_label, s.static_deflection * 1e3);
     println!(
         "  dynamic amplification               : {:.4}",
         s.amplification
     );
+    if s.contact.wheels {
+        println!(
+            "  loss of wheel-rail contact          : {}",
+            s.contact.describe()
+        );
+    }
 }

@@ -229,6 +229,9 @@ impl SystemSpec {
         opts: &InstanceOptions,
     ) -> Result<Vec<Instance>> {
         let mut out = Vec::with_capacity(self.components.len());
+        // Components of the same FMU share one unpacked copy and one loaded binary (a train of
+        // 50 MovingForce instances opens MovingForce.fmu once).
+        let mut opened: Vec<(&Path, Fmu)> = Vec::new();
         for c in &self.components {
             let ctx = |e: Error| match e {
                 Error::Fmi(m) => Error::Fmi(format!("component `{}`: {m}", c.name)),
@@ -237,7 +240,14 @@ impl SystemSpec {
                 }
                 other => Error::Msg(format!("component `{}`: {other}", c.name)),
             };
-            let fmu = Fmu::open(&c.fmu).map_err(ctx)?;
+            let fmu = match opened.iter().find(|(p, _)| *p == c.fmu.as_path()) {
+                Some((_, f)) => f.clone(),
+                None => {
+                    let f = Fmu::open(&c.fmu).map_err(ctx)?;
+                    opened.push((c.fmu.as_path(), f.clone()));
+                    f
+                }
+            };
             let mut inst = fmu.instantiate(&c.name, opts).map_err(ctx)?;
             inst.setup_experiment(None, t0, Some(t_end)).map_err(ctx)?;
             inst.enter_initialization_mode().map_err(ctx)?;
