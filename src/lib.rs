@@ -17,10 +17,12 @@
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bench;
 pub mod cli;
 pub mod cosim;
 pub mod demo;
 pub mod en1991;
+pub mod figures;
 pub mod fmu_build;
 pub mod plot;
 pub mod scenario;

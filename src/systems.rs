@@ -1,5 +1,5 @@
 //! The built-in systems of vbi-cosim's own FMUs: the Bridge–Vehicle (or Bridge–MovingForce)
-//! coupling of DESIGN.md §2 for a [`Scenario`], and a train of them on a K-contact Bridge, as
+//! coupling of docs/design.md §2 for a [`Scenario`], and a train of them on a K-contact Bridge, as
 //! generic [`SystemSpec`]s for the master.
 
 use std::collections::BTreeMap;
@@ -65,7 +65,7 @@ fn record(col: &str, var: &str) -> RecordSpec {
     }
 }
 
-/// The Bridge–Vehicle (or Bridge–MovingForce) system of DESIGN.md §2 for a scenario, with the
+/// The Bridge–Vehicle (or Bridge–MovingForce) system of docs/design.md §2 for a scenario, with the
 /// FMUs in `fmu_dir` (`vehicle_fmu` replaces the Vehicle FMU; its parameters are then optional).
 pub fn bridge_vehicle(
     sc: &Scenario,

@@ -2,7 +2,7 @@
 `vbi cosim --vehicle-fmu`: its binary expects libpython from the host, which the importer finds
 (VBI_LIBPYTHON, the FMU's resources/, the python3 on PATH) and loads with RTLD_GLOBAL first.
 
-The model is examples/pythonfmu_vehicle.py, the sprung-mass Vehicle of DESIGN.md §1 with the
+The model is examples/pythonfmu_vehicle.py, the sprung-mass Vehicle of docs/design.md §1 with the
 Vehicle's ports; coupled like our own Vehicle.fmu (Jacobi, zero-order hold, H = 1 ms) it must
 give the same time histories within 1 % (both hold the same inputs over a step; only the
 pythonfmu model's RK4 error differs, ~1e-12).

@@ -3,7 +3,7 @@
 //! u is measured from the static equilibrium of the mass; the force on the beam is
 //! F = M g + c_v (u̇ − ẇ_c) + k (u − w_c) = M g − M ü.
 //!
-//! With a wheel (`m_w`, `k_h` > 0, DESIGN.md §1) the suspension acts between the body and the
+//! With a wheel (`m_w`, `k_h` > 0, docs/design.md §1) the suspension acts between the body and the
 //! wheel displacement z, and the wheel rests on the track through a linearised Hertz spring that
 //! only pushes: F = max(0, (M + m_w) g + k_h (z − w_c)) (see [`crate::wheel`]).
 
@@ -34,10 +34,10 @@ pub struct VehicleParams {
     pub contact_stiffness: f64,
 }
 
-/// The `wheel` preset (`--vehicle wheel`): the RailCar's wheelset, m_w = 2200 kg (DESIGN.md §1).
+/// The `wheel` preset (`--vehicle wheel`): the RailCar's wheelset, m_w = 2200 kg (docs/design.md §1).
 pub const PRESET_WHEEL_MASS: f64 = 2200.0;
 /// The `wheel` preset's contact stiffness k_h = 2.29e9 N/m (linearised Hertz at the static wheel
-/// load, DESIGN.md §1).
+/// load, docs/design.md §1).
 pub const PRESET_CONTACT_STIFFNESS: f64 = 2.29e9;
 
 impl Default for VehicleParams {

@@ -1,4 +1,4 @@
-//! The vehicle with a wheel (DESIGN.md §1): body u and wheel z on the suspension (k, c_v), the
+//! The vehicle with a wheel (docs/design.md §1): body u and wheel z on the suspension (k, c_v), the
 //! wheel on the track through a unilateral linearised Hertz spring k_h, and its exact step under a
 //! prescribed track motion (for the Vehicle FMU).
 //!

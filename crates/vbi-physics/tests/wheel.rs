@@ -1,4 +1,4 @@
-//! The vehicle with a wheel on the monolithic systems (DESIGN.md §1): the limit of a light wheel
+//! The vehicle with a wheel on the monolithic systems (docs/design.md §1): the limit of a light wheel
 //! on a stiff contact is the seed's sprung mass; RK45, RK4 and Newmark on the modal bridge and
 //! Newmark on the FE bridge agree; the undamped vehicle on rigid track conserves its energy
 //! through lift-offs; bad parameters name their field.
