@@ -29,6 +29,18 @@ pub struct CosimResult {
     pub loop_seconds: f64,
     /// The FMUs' warnings (`[instance] message`, a loss of wheel–rail contact), in order.
     pub warnings: Vec<String>,
+    /// The losses of contact each component with a wheel reported at the end (its outputs
+    /// `lift_off_count` and `airborne_time`).
+    pub contact_losses: Vec<WheelReport>,
+}
+
+/// What a component with a wheel reports at the end of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WheelReport {
+    pub component: String,
+    pub lift_offs: i32,
+    /// Time out of contact over the run (s).
+    pub airborne: f64,
 }
 
 impl CosimResult {
@@ -40,6 +52,7 @@ impl CosimResult {
         let f = self.column("F")?;
         let or_zero = |name: &str| self.column(name).unwrap_or_else(|| vec![0.0; w.len()]);
         let (u, a, wc) = (or_zero("u"), or_zero("a_mid"), or_zero("w_contact"));
+        let z = self.column("z");
         let rows = (0..w.len())
             .map(|i| Outputs {
                 t: self.grid.t(i),
@@ -49,10 +62,12 @@ impl CosimResult {
                 force: f[i],
                 x: x[i],
                 w_contact: wc[i],
+                z: z.as_ref().map_or(0.0, |z| z[i]),
             })
             .collect();
         Some(TimeSeries {
             rows,
+            wheel: z.is_some(),
             ..Default::default()
         })
     }
@@ -128,7 +143,15 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
     let steps = m.n_steps();
     let rows = m.rows().to_vec();
     let mut warnings = Vec::new();
+    let mut contact_losses = Vec::new();
     for s in m.slaves_mut() {
+        if s.description().variable("lift_off_count").is_some() {
+            contact_losses.push(WheelReport {
+                component: s.name().to_string(),
+                lift_offs: s.get_integer_by_name("lift_off_count")?,
+                airborne: s.get_real_by_name("airborne_time")?,
+            });
+        }
         s.terminate()?;
         warnings.extend(
             s.log_records()
@@ -144,6 +167,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         steps,
         loop_seconds,
         warnings,
+        contact_losses,
     })
 }
 
@@ -374,11 +398,23 @@ pub fn builtin_system(
             "needs --vehicle oscillator (it replaces Vehicle.fmu)",
         ));
     }
+    if vehicle_fmu.is_some() && sc.train.is_some() {
+        return Err(Error::param(
+            "--vehicle-fmu",
+            "cannot be combined with --train (a train is vbi-cosim's own MovingForce or Vehicle per axle; couple your own train with --system)",
+        ));
+    }
     let dir = fmu_dir(fmu_dir_arg)?;
     if kind == VehicleKind::RailCar {
         ensure_bridge(&dir, 4 * sc.cars, fmu_dir_arg.is_some())?;
     }
-    let mut spec = crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu);
+    let mut spec = match &sc.train {
+        None => crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu),
+        Some(t) => {
+            let bridge = bridge_fmu(&dir, t.axles.len(), fmu_dir_arg.is_some())?;
+            crate::systems::train_system(sc, kind, &dir, &bridge)?
+        }
+    };
     spec.restart_times.retain(|&t| t > 0.0 && t < t_end);
     let mut notes = Vec::new();
     if let Some(p) = vehicle_fmu {
@@ -537,6 +573,8 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
             (VehicleKind::Oscillator, "k") => sc.vehicle.stiffness = x,
             (VehicleKind::Oscillator, "c") => sc.vehicle.damping = x,
             (VehicleKind::Oscillator, "g") => sc.g = x,
+            (VehicleKind::Oscillator, "m_w") => sc.vehicle.wheel_mass = x,
+            (VehicleKind::Oscillator, "k_h") => sc.vehicle.contact_stiffness = x,
             (VehicleKind::Force, "P") => sc.force = Some(x),
             (_, other) => {
                 return Err(format!(
@@ -604,6 +642,63 @@ pub fn bridge_case(
     Ok(bridge)
 }
 
+/// The Bridge FMU with `k` contacts in the FMU folder `dir`: `Bridge.fmu` for one, else
+/// `Bridge<k>.fmu`, built there (next to the others, moved in whole) when missing or older than
+/// the library; in a folder the user gave (`user_dir`) a missing one is an error saying how to
+/// build it.
+pub fn bridge_fmu(dir: &Path, k: usize, user_dir: bool) -> Result<PathBuf> {
+    let c = crate::fmi2::instance::Contacts::new(k).map_err(|_| {
+        Error::param(
+            "--train",
+            format!(
+                "has {k} axles; the Bridge FMU takes at most {} contacts (the monolithic `vbi simulate --train` takes any number)",
+                crate::fmi2::bridge::MAX_CONTACTS
+            ),
+        )
+    })?;
+    cached_bridge(dir, c, user_dir, &format!(" for the train's {k} axles"))
+}
+
+/// The Bridge with `c` contacts in `dir` (see [`bridge_fmu`]); `purpose` ends the error message.
+fn cached_bridge(
+    dir: &Path,
+    c: crate::fmi2::instance::Contacts,
+    user_dir: bool,
+    purpose: &str,
+) -> Result<PathBuf> {
+    let kind = crate::fmi2::ModelKind::Bridge(c);
+    let k = c.get();
+    let path = dir.join(format!("{}.fmu", kind.file_stem()));
+    if user_dir {
+        if !path.is_file() {
+            return Err(Error::param(
+                "--fmu-dir",
+                format!(
+                    "{} has no {}.fmu{purpose}; build it with `vbi fmu build --contacts {k} --out {}`",
+                    dir.display(),
+                    kind.file_stem(),
+                    dir.display()
+                ),
+            ));
+        }
+        return Ok(path);
+    }
+    let so = crate::fmu_build::find_cdylib()?;
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if matches!((modified(&path), modified(&so)), (Some(a), Some(b)) if a >= b) {
+        return Ok(path);
+    }
+    // Written next to the cache and moved in, so that a concurrent run never sees half a file.
+    let tmp = dir.with_file_name(format!("vbi-fmu-cache.tmp-{}-{k}", std::process::id()));
+    let built = crate::fmu_build::build_fmus_of(&[kind], &tmp)?;
+    for p in built {
+        std::fs::rename(&p, &path)
+            .map_err(|e| Error::io(format!("cannot move {} into the cache", p.display()), e))?;
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(path)
+}
+
 /// The FMU folder: `dir` if given (must hold the FMUs), else a cache next to the cdylib,
 /// rebuilt with [`crate::fmu_build::build_fmus`] when older than the library.
 pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
@@ -643,12 +738,10 @@ pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
     Ok(cache)
 }
 
-/// Makes sure `dir` holds the Bridge with `contacts` contacts (`Bridge<K>.fmu`): in the cache
-/// (`user` false) it is written when missing or older than the library; in a folder the user
-/// named, a missing one is an error that says how to write it.
+/// The Bridge for a train of `cars` RailCars (4 contacts per car) in `dir`, as
+/// [`bridge_fmu`]; too many cars is an error naming `--cars`.
 pub fn ensure_bridge(dir: &Path, contacts: usize, user: bool) -> Result<PathBuf> {
-    use crate::fmi2::{instance::Contacts, ModelKind};
-    let c = Contacts::new(contacts).map_err(|_| {
+    let c = crate::fmi2::instance::Contacts::new(contacts).map_err(|_| {
         Error::param(
             "--cars",
             format!(
@@ -657,39 +750,7 @@ pub fn ensure_bridge(dir: &Path, contacts: usize, user: bool) -> Result<PathBuf>
             ),
         )
     })?;
-    let kind = ModelKind::Bridge(c);
-    let path = dir.join(format!("{}.fmu", kind.file_stem()));
-    if user {
-        if !path.is_file() {
-            return Err(Error::param(
-                "--fmu-dir",
-                format!(
-                    "{} has no {}: write it with `vbi fmu build --contacts {contacts} --out {}`",
-                    dir.display(),
-                    path.file_name().unwrap_or_default().to_string_lossy(),
-                    dir.display()
-                ),
-            ));
-        }
-        return Ok(path);
-    }
-    let so = crate::fmu_build::find_cdylib()?;
-    let time = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if matches!((time(&path), time(&so)), (Some(a), Some(b)) if a >= b) {
-        return Ok(path);
-    }
-    // Written next to the cache and moved in, so that a concurrent run never sees half a file.
-    let tmp = dir.with_file_name(format!(
-        "vbi-fmu-cache.tmp-{}-{contacts}",
-        std::process::id()
-    ));
-    let built = crate::fmu_build::build_fmus_of(&[kind], &tmp)?;
-    for p in built {
-        std::fs::rename(&p, &path)
-            .map_err(|e| Error::io(format!("cannot move {} into the cache", p.display()), e))?;
-    }
-    let _ = std::fs::remove_dir_all(&tmp);
-    Ok(path)
+    cached_bridge(dir, c, user, "")
 }
 
 /// Lift-offs a co-simulation of RailCars recorded (the last value of every `lift_offs` column,

@@ -5,10 +5,11 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check_finite, check_non_negative, check_positive, Error, Result};
+use crate::physics::coupled::{force_contacts, vehicle_contacts, Contact};
 use crate::physics::railcar_coupled::check_train;
 use crate::physics::{
     Beam, BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, LoadModel, ModalBridge,
-    Motion, RailCarParams, RailCarSystem, VehicleParams,
+    Motion, RailCarParams, RailCarSystem, Train, VehicleParams,
 };
 use crate::simulate::{BridgeKind, VehicleKind};
 
@@ -69,6 +70,11 @@ pub struct Scenario {
     /// length for RailCars. Follows the vehicle model ([`Scenario::for_kind`]), not the file.
     #[serde(skip)]
     pub contact_extent: f64,
+    /// A train instead of the one vehicle or force: axle j at x0 + v t − d_j with load P_j, each
+    /// a moving force or a vehicle of the axle's mass ([`crate::physics::axles`]). Set from the
+    /// command line (`--train`), not read from scenario files.
+    #[serde(skip)]
+    pub train: Option<Train>,
 }
 
 /// Default distance between the front wheelsets of two consecutive RailCars (m): DESIGN's coach
@@ -90,6 +96,7 @@ impl Default for Scenario {
             cars: 1,
             car_length: DEFAULT_CAR_LENGTH,
             contact_extent: 0.0,
+            train: None,
         }
     }
 }
@@ -161,6 +168,9 @@ impl Scenario {
         }
         self.railcar.validate("railcar.")?;
         check_train(&self.railcar, self.cars, self.car_length)?;
+        if let Some(t) = &self.train {
+            t.validate()?;
+        }
         self.check_crossing()
     }
 
@@ -216,29 +226,65 @@ impl Scenario {
         }
     }
 
+    /// The contacts that cross: the one vehicle or force, or the train's axles (moving forces
+    /// of their loads, or one vehicle per axle, [`crate::physics::axles::axle_vehicles`]).
+    pub fn contacts(&self, force: bool) -> Result<Vec<Contact>> {
+        Ok(match (&self.train, force) {
+            (None, _) => vec![Contact {
+                offset: 0.0,
+                load: self.load_model(force),
+            }],
+            (Some(t), true) => force_contacts(&t.contacts()),
+            (Some(t), false) => vehicle_contacts(
+                &crate::physics::axles::axle_vehicles(t, &self.vehicle, self.g)?,
+                self.g,
+            ),
+        })
+    }
+
     /// The monolithic system of this case on the modal bridge (seed eq. 6 for N modes).
     pub fn coupled_system(&self, force: bool) -> Result<CoupledSystem> {
         self.validate()?;
         let bridge = ModalBridge::new(self.bridge.clone())?;
-        CoupledSystem::new(bridge, self.load_model(force), self.motion())
+        CoupledSystem::with_contacts(bridge, self.motion(), self.contacts(force)?)
     }
 
     /// The monolithic system of this case on the FE bridge of `opts`.
     pub fn fe_coupled_system(&self, force: bool, opts: &FeOptions) -> Result<FeCoupledSystem> {
         self.validate()?;
         let beam = FeBeam::new(&self.bridge, opts)?;
-        FeCoupledSystem::new(beam, self.load_model(force), self.motion())
+        FeCoupledSystem::with_contacts(beam, self.motion(), self.contacts(force)?)
     }
 
-    /// Moving force amplitude (P, default M g).
+    /// Moving force amplitude (P, default M g; (M + m_w) g, the axle load, with a wheel).
     pub fn force_amplitude(&self) -> f64 {
-        self.force.unwrap_or(self.vehicle.mass * self.g)
+        self.force.unwrap_or(self.vehicle.total_mass() * self.g)
     }
 
-    /// Time at which the last contact leaves the span (None when it never moves).
+    /// Distance from the first to the last contact (m): the axle train's length (`--train`), or
+    /// the RailCar train's ([`Scenario::for_kind`]); 0 for one contact.
+    pub fn train_length(&self) -> f64 {
+        self.train
+            .as_ref()
+            .map_or(self.contact_extent, Train::length)
+    }
+
+    /// The largest static midspan deflection of what crosses (m): P L³/(48 E I) for one load of
+    /// `kind` (a vehicle's (M + m_w) g), the train's maximum over its positions for a train.
+    pub fn static_deflection(&self, force: bool) -> f64 {
+        match &self.train {
+            Some(t) => crate::physics::axles::static_midspan_peak(t, &self.bridge),
+            None if force => self.bridge.static_midspan(self.force_amplitude()),
+            None => self
+                .bridge
+                .static_midspan(self.vehicle.total_mass() * self.g),
+        }
+    }
+
+    /// Time at which the (last) contact leaves the span (None when it never moves).
     pub fn exit_time(&self) -> Option<f64> {
         self.motion()
-            .time_at(self.bridge.length + self.contact_extent)
+            .time_at(self.bridge.length + self.train_length())
             .filter(|t| *t > 0.0)
     }
 

@@ -204,7 +204,12 @@ fn simulate_writes_the_railcar_columns_and_reports_lift_off() {
         stdout.contains("static deflection of the axle loads"),
         "{stdout}"
     );
-    assert!(stdout.contains("kept throughout (no lift-off)"), "{stdout}");
+    assert!(
+        stdout.contains(
+            "loss of wheel-rail contact          : none (every wheelset stays on the rail)"
+        ),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(
         text.lines().next().unwrap(),
@@ -225,7 +230,9 @@ fn simulate_writes_the_railcar_columns_and_reports_lift_off() {
         "0.6",
     ]));
     assert!(
-        stdout.contains("LOST") && stdout.contains("first wheelset 3 of car 1 at t = 0.2529"),
+        stdout.contains("lift-off(s), the first at t = 0.2529")
+            && stdout.contains("(wheelset 3 of car 1)")
+            && stdout.contains("ms in the air in total"),
         "{stdout}"
     );
 }

@@ -279,17 +279,22 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         let mut summary = Summary::of(&ts, &c.scenario, c.kind);
         if c.kind == VehicleKind::RailCar {
-            let (n, first) = crate::cosim::recorded_lift_offs(&res);
-            summary.contact_losses = n;
-            summary.first_contact_loss = None;
+            // The RailCar FMUs count every lift-off; the sampled first-wheelset force would not.
+            summary.contact.wheels = false;
             super::simulate::print_summary(&summary);
-            if let Some(t) = first {
-                println!(
-                    "  wheel-rail contact                  : LOST {n} time(s), the first by t = {t:.4} s (the FMU warnings below have each time)"
-                );
-            }
+            let (n, first) = crate::cosim::recorded_lift_offs(&res);
+            let text = match first {
+                Some(t) => format!(
+                    "{n} lift-off(s) counted by the RailCar FMUs, the first by t = {t:.4} s (the FMU warnings below have each time)"
+                ),
+                None => "none (every wheelset stays on the rail)".into(),
+            };
+            println!("  loss of wheel-rail contact          : {text}");
         } else {
             super::simulate::print_summary(&summary);
+            if c.kind == VehicleKind::Oscillator && c.scenario.vehicle.has_wheel() {
+                print_wheel_reports(&res.contact_losses);
+            }
         }
     }
     print_fmu_warnings(&res.warnings);
@@ -321,11 +326,25 @@ pub fn run(a: CosimArgs) -> Result<()> {
     Ok(())
 }
 
+/// The Vehicle FMUs' own count of their losses of contact (exact times inside their steps).
+fn print_wheel_reports(reports: &[crate::cosim::WheelReport]) {
+    let n: i32 = reports.iter().map(|r| r.lift_offs).sum();
+    let air: f64 = reports.iter().map(|r| r.airborne).sum();
+    let who = match reports {
+        [one] => format!("the {} FMU reports", one.component),
+        _ => format!("the {} Vehicle FMUs report", reports.len()),
+    };
+    println!(
+        "  {who}: {n} lift-off(s), {:.3} ms in the air in total (lift_off_count, airborne_time)",
+        air * 1e3
+    );
+}
+
 fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid) {
     match &setup.case {
         Ok(c) => println!(
             "vbi cosim: {} at {} km/h, {}, {}, H = {} s, extrapolation {}",
-            c.kind.name(),
+            crate::simulate::describe_load(&c.scenario, c.kind),
             short(c.scenario.speed_kmh),
             c.bridge.describe(c.scenario.bridge.n_modes),
             opts.algorithm.name(),

@@ -325,6 +325,8 @@ impl RailCarSystem {
             force: f[0],
             x: self.contact_x(0, t),
             w_contact: w0,
+            // The first car's leading wheelset.
+            z: y[self.car_dof(0) + WHEEL_DOF],
         }
     }
 
