@@ -294,8 +294,19 @@ fn bad_input_gives_one_line_errors() {
         "not available yet",
     );
     fails_with_one_line(
-        &with(&["--speeds", "300", "--model", "sprung-axle"]),
-        "not available yet",
+        &with(&[
+            "--speeds",
+            "300",
+            "--model",
+            "sprung-axle",
+            "--method",
+            "exact",
+        ]),
+        "--method",
+    );
+    fails_with_one_line(
+        &with(&["--speeds", "300", "--vehicle", "wheel"]),
+        "--vehicle",
     );
     fails_with_one_line(&with(&["--speeds", "300", "--modes", "0"]), "--modes");
     fails_with_one_line(&with(&["--speeds", "300", "--a-limit", "0"]), "--a-limit");

@@ -9,6 +9,7 @@ use clap::{Args, ValueEnum};
 use crate::en1991::Deck;
 use crate::error::{Error, Result};
 use crate::sweep::input::{self, ModeRule};
+use crate::sweep::sprung::AxleVehicle;
 use crate::sweep::{output, plot, run, run_all, Method, Model, Shard, SweepOutcome, SweepPlan};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -17,8 +18,16 @@ pub enum ModelArg {
     MovingForce,
     /// Train of 10-DOF RailCars (not available yet).
     Railcar,
-    /// One sprung mass with a wheel per axle (not available yet).
+    /// One sprung mass per axle, mass P/g (--vehicle oscillator|wheel), integrated monolithically.
     SprungAxle,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum AxleVehicleArg {
+    /// The seed's sprung mass (2.03 Hz, 4.8 %), scaled to each axle's mass P/g.
+    Oscillator,
+    /// The same on the wheel preset (m_w = 2200 kg, k_h = 2.29e9 N/m).
+    Wheel,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -68,9 +77,12 @@ pub struct SweepArgs {
     /// Vehicle model.
     #[arg(long, value_enum, default_value_t = ModelArg::MovingForce)]
     pub model: ModelArg,
-    /// Solution method of the moving-force passages.
-    #[arg(long, value_enum, default_value_t = SweepMethodArg::Exact)]
-    pub method: SweepMethodArg,
+    /// The vehicle of every axle of --model sprung-axle (default oscillator).
+    #[arg(long, value_enum)]
+    pub vehicle: Option<AxleVehicleArg>,
+    /// Solution method (default: exact for moving-force, rk45 for sprung-axle).
+    #[arg(long, value_enum)]
+    pub method: Option<SweepMethodArg>,
     /// Newmark step (s; default 1e-4).
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<f64>,
@@ -232,6 +244,13 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
         ModelArg::Railcar => Model::Railcar,
         ModelArg::SprungAxle => Model::SprungAxle,
     };
+    let axle_vehicle = match (a.vehicle, model) {
+        (Some(_), m) if m != Model::SprungAxle => {
+            return Err(Error::param("--vehicle", "is for --model sprung-axle"))
+        }
+        (Some(AxleVehicleArg::Wheel), _) => AxleVehicle::Wheel,
+        _ => AxleVehicle::Oscillator,
+    };
     let method = method(a)?;
     let speeds = a
         .speeds
@@ -315,6 +334,7 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
         a_limit,
         limit_from,
         free_vibration: a.free_vibration,
+        axle_vehicle,
     };
     plan.validate()?;
     Ok(plan)
@@ -322,7 +342,11 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
 
 fn method(a: &SweepArgs) -> Result<Method> {
     let not_for = |flag: &str, m: &str| Err(Error::param(flag, format!("is for --method {m}")));
-    match a.method {
+    let default = match a.model {
+        ModelArg::SprungAxle => SweepMethodArg::Rk45,
+        _ => SweepMethodArg::Exact,
+    };
+    match a.method.unwrap_or(default) {
         SweepMethodArg::Exact => {
             if a.dt.is_some() {
                 return not_for("--dt", "newmark");

@@ -9,8 +9,9 @@ use std::time::Instant;
 
 use clap::Args;
 
+use super::sprung::AxleVehicle;
 use super::{run_all, BridgeCase, Method, Model, SweepOutcome, SweepPlan, TrainCase};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::physics::{BridgeParams, ExactPassage, ModalBridge, PassageOptions, PassageWork, Train};
 
 /// Flags of `vbi bench sweep`.
@@ -25,6 +26,21 @@ pub struct SweepBenchArgs {
     /// Also print the peak-sampling study (samples per period 4..32 against 64).
     #[arg(long)]
     pub study: bool,
+    /// The vehicle model: the moving-force target, or sprung axles (90 passages of it).
+    #[arg(long, value_enum, default_value_t = BenchModel::MovingForce)]
+    pub model: BenchModel,
+    /// The axle template of --model sprung-axle (default oscillator).
+    #[arg(long, value_enum)]
+    pub vehicle: Option<AxleVehicle>,
+}
+
+/// The models `vbi bench sweep` times.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchModel {
+    /// The 1130 exact moving-force passages against 0.2 s.
+    MovingForce,
+    /// One sprung mass per axle (RK45), on a 90-passage subset of the target.
+    SprungAxle,
 }
 
 /// The target wall time (s).
@@ -57,6 +73,7 @@ pub fn target_plan(samples_per_period: f64) -> Result<SweepPlan> {
         a_limit: 3.5,
         limit_from: "ballasted".into(),
         free_vibration: 1.0,
+        axle_vehicle: Default::default(),
     })
 }
 
@@ -74,6 +91,70 @@ pub fn max_rel_diff(a: &SweepOutcome, b: &SweepOutcome) -> (f64, f64) {
 }
 
 pub fn run(a: &SweepBenchArgs) -> Result<()> {
+    let vehicle = match (a.model, a.vehicle) {
+        (BenchModel::SprungAxle, v) => v.unwrap_or_default(),
+        (_, Some(_)) => return Err(Error::param("--vehicle", "is for --model sprung-axle")),
+        (BenchModel::MovingForce, None) => return run_moving_force(a),
+    };
+    if a.study {
+        return Err(Error::param("--study", "is for --model moving-force"));
+    }
+    run_sprung(a, vehicle)
+}
+
+/// The sprung-axle bench: the target's bridge and trains at 140..420 km/h step 35 (90 passages),
+/// RK45 at rtol 1e-8 against rtol 1e-10, and the per-passage cost against the exact moving force.
+fn run_sprung(a: &SweepBenchArgs, vehicle: AxleVehicle) -> Result<()> {
+    let sprung = |rtol: f64| -> Result<SweepPlan> {
+        let mut p = target_plan(PassageOptions::midspan(15.0).samples_per_period)?;
+        p.speeds_kmh = super::input::parse_speeds("140:420:35")?;
+        p.model = Model::SprungAxle;
+        p.method = Method::Rk45 { rtol };
+        p.axle_vehicle = vehicle;
+        Ok(p)
+    };
+    let plan = sprung(1e-8)?;
+    let nop = || {};
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..a.repeats {
+        let t0 = Instant::now();
+        out = Some(run_all(&plan, a.threads, &nop)?);
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    let out = out.expect("at least one repeat");
+    let mut mf = plan.clone();
+    (mf.model, mf.method) = (
+        Model::MovingForce,
+        Method::Exact {
+            samples_per_period: 6.0,
+        },
+    );
+    let t0 = Instant::now();
+    let forces = run_all(&mf, a.threads, &nop)?;
+    let t_mf = t0.elapsed().as_secs_f64();
+    let reference = run_all(&sprung(1e-10)?, a.threads, &nop)?;
+    let (ew, ea) = max_rel_diff(&out, &reference);
+    let (dw, da) = max_rel_diff(&out, &forces);
+    let n = plan.jobs() as f64;
+    println!(
+        "vbi bench sweep --model sprung-axle: L = 15 m, f1 = 6 Hz, 3 modes, midspan x HSLM-A1..A10 x 140..420 km/h step 35 = {} passages, {}, rk45 rtol 1e-8, best of {}",
+        plan.jobs(),
+        plan.model_name(),
+        a.repeats
+    );
+    println!(
+        "  wall time            : {best:>8.3} s   ({:.0} us per passage; the exact moving force: {:.0} us, ratio {:.0})",
+        best * 1e6 / n,
+        t_mf * 1e6 / n,
+        best / t_mf
+    );
+    println!("  against rtol 1e-10   : max |rel. diff| w_max {ew:.1e}, a_max {ea:.1e}");
+    println!("  against the moving force: max |rel. diff| w_max {dw:.2}, a_max {da:.2} (the interaction)");
+    Ok(())
+}
+
+fn run_moving_force(a: &SweepBenchArgs) -> Result<()> {
     let plan = target_plan(PassageOptions::midspan(15.0).samples_per_period)?;
     let nop = || {};
     run_all(&plan, a.threads, &nop)?;

@@ -8,13 +8,15 @@
 //! shards, the summary table and the plot ([`output`], [`plot`]).
 //!
 //! Models plug in through [`PassageSolver`]: the moving force (exact modal step, or Dormand–Prince
-//! / Newmark-β on the same equations) today; `railcar` and `sprung-axle` are refused until their
-//! models land.
+//! / Newmark-β on the same equations) and the sprung axles ([`sprung::SprungAxleSolver`]: one
+//! sprung mass of mass P/g per axle, monolithic modal solve); `railcar` is refused until its
+//! model lands.
 
 pub mod bench;
 pub mod input;
 pub mod output;
 pub mod plot;
+pub mod sprung;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -33,7 +35,7 @@ pub enum Model {
     MovingForce,
     /// A train of 10-DOF RailCars (issue 12; not available yet).
     Railcar,
-    /// One sprung mass with a wheel per axle (not available yet).
+    /// One sprung mass per axle (mass P/g; the seed's oscillator or the wheel preset).
     SprungAxle,
 }
 
@@ -129,12 +131,23 @@ pub struct SweepPlan {
     pub limit_from: String,
     /// Free vibration after the last axle leaves (s).
     pub free_vibration: f64,
+    /// The template of every axle of the sprung-axle model (oscillator when absent).
+    #[serde(default)]
+    pub axle_vehicle: sprung::AxleVehicle,
 }
 
 /// Largest number of passages of one sweep.
 pub const MAX_JOBS: usize = 50_000_000;
 
 impl SweepPlan {
+    /// The model's name, with the axle template for sprung axles (`sprung-axle (wheel)`).
+    pub fn model_name(&self) -> String {
+        match self.model {
+            Model::SprungAxle => format!("sprung-axle ({})", self.axle_vehicle.name()),
+            m => m.name().into(),
+        }
+    }
+
     /// Number of jobs (passages).
     pub fn jobs(&self) -> usize {
         self.bridges.len() * self.trains.len() * self.speeds_kmh.len()
@@ -308,7 +321,7 @@ impl MovingForceSolver {
     }
 }
 
-fn name_bridge(e: Error, name: &str) -> Error {
+pub(crate) fn name_bridge(e: Error, name: &str) -> Error {
     match e {
         Error::InvalidParameter { field, reason } => {
             Error::param(field, format!("{reason} (bridge {name})"))
@@ -353,17 +366,17 @@ impl PassageSolver for MovingForceSolver {
     }
 }
 
-/// The solver of the plan's model; the interaction models are refused until they exist.
+/// The solver of the plan's model; the RailCar is refused until it exists.
 pub fn solver(plan: &SweepPlan) -> Result<Box<dyn PassageSolver>> {
     match plan.model {
         Model::MovingForce => Ok(Box::new(MovingForceSolver::new(plan)?)),
-        m => Err(Error::param(
+        Model::SprungAxle => {
+            let template = plan.axle_vehicle.params();
+            Ok(Box::new(sprung::SprungAxleSolver::new(plan, &template)?))
+        }
+        Model::Railcar => Err(Error::param(
             "--model",
-            format!(
-                "`{}` is not available yet: the sweep solves moving-force trains today; the {} model plugs in here when it lands (issue 12)",
-                m.name(),
-                if m == Model::Railcar { "RailCar" } else { "sprung-axle" }
-            ),
+            "`railcar` is not available yet: the sweep solves moving-force and sprung-axle trains today; the RailCar model plugs in here when it lands (issue 12)",
         )),
     }
 }

@@ -181,7 +181,7 @@ pub fn summary(o: &SweepOutcome) -> String {
         p.trains.len(),
         p.speeds_kmh.len(),
         p.jobs(),
-        p.model.name(),
+        p.model_name(),
         p.method.describe(),
         p.a_limit,
         p.limit_from

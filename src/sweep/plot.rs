@@ -50,7 +50,7 @@ pub fn envelope(path: &Path, o: &SweepOutcome) -> Result<()> {
         .titled(
             &format!(
                 "vbi sweep: {} envelopes, {}",
-                p.model.name(),
+                p.model_name(),
                 p.method.describe()
             ),
             ("sans-serif", 20),
