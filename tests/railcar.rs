@@ -376,6 +376,15 @@ fn bad_railcar_input_is_a_one_line_error() {
     let d = fmus().to_str().unwrap();
     fails_with_one_line(&vbi(&["simulate", "--cars", "2"]), "--cars");
     fails_with_one_line(
+        &vbi(&["simulate", "--vehicle", "wheel", "--cars", "2"]),
+        "--cars",
+    );
+    // An axle list is for moving forces and vehicles; a RailCar train is --cars.
+    fails_with_one_line(
+        &vbi(&["cosim", "--vehicle", "railcar", "--train", "hslm-a1"]),
+        "--train",
+    );
+    fails_with_one_line(
         &vbi(&["simulate", "--vehicle", "railcar", "--cars", "0"]),
         "--cars",
     );
