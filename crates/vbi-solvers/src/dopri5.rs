@@ -91,6 +91,45 @@ struct Work {
     cont: [Vec<f64>; 5],
 }
 
+impl Work {
+    fn new(n: usize) -> Self {
+        let z = || vec![0.0; n];
+        Work {
+            k: [z(), z(), z(), z(), z(), z(), z()],
+            ytmp: z(),
+            ynew: z(),
+            cont: [z(), z(), z(), z(), z()],
+        }
+    }
+
+    /// Observes the grid points in (t, tn] of the step of length h just taken: the dense output
+    /// (`build_dense` done), the step's end value itself at tn.
+    fn emit(
+        &mut self,
+        grid: &Grid,
+        next_out: &mut usize,
+        (t, tn, h): (f64, f64, f64),
+        observe: &mut impl FnMut(f64, &[f64]),
+    ) {
+        while *next_out <= grid.n && grid.t(*next_out) <= tn + 1e-12 * (1.0 + tn.abs()) {
+            let to = grid.t(*next_out);
+            if (to - tn).abs() <= 1e-12 * (1.0 + tn.abs()) {
+                observe(to, &self.ynew);
+            } else {
+                let th = (to - t) / h;
+                let th1 = 1.0 - th;
+                let c = &self.cont;
+                for (i, yi) in self.ytmp.iter_mut().enumerate() {
+                    *yi =
+                        c[0][i] + th * (c[1][i] + th1 * (c[2][i] + th * (c[3][i] + th1 * c[4][i])));
+                }
+                observe(to, &self.ytmp);
+            }
+            *next_out += 1;
+        }
+    }
+}
+
 /// Integrates from `y0` at `grid.t0`, calling `observe(t, y)` at every grid point (dense output).
 pub fn integrate<P: OdeProblem + ?Sized>(
     p: &P,
@@ -113,6 +152,103 @@ pub fn integrate_events<P: OdeProblem + ?Sized>(
     mut observe: impl FnMut(f64, &[f64]),
     mut on_event: impl FnMut(&Event),
 ) -> Result<(Vec<f64>, Stats)> {
+    let n = p.dim();
+    check(p, y0, grid, opts)?;
+    let mut w = Work::new(n);
+    let mut stats = Stats::default();
+    let mut y = y0.to_vec();
+    let mut g0 = vec![0.0; p.n_events()];
+    p.events(grid.t0, &y, &mut g0);
+    let mut tracker = Tracker::new(g0, n);
+    observe(grid.t0, &y);
+    let mut next_out = 1usize;
+    let t_end = grid.t_end();
+    let mut h_prev: Option<f64> = None;
+    for seg in segments(grid.t0, t_end, &p.breakpoints()) {
+        let mut t = seg.a;
+        p.rhs(seg.clamp(t), &y, &mut w.k[0]);
+        stats.rhs_evaluations += 1;
+        let mut h = match h_prev {
+            Some(h) => h.min(seg.b - seg.a),
+            None => initial_step(p, &seg, t, &y, &mut w, opts),
+        };
+        while t < seg.b {
+            let mut last;
+            (h, last) = next_step(t, h, &seg, opts, &stats)?;
+            let err = trial_step(p, &seg, t, h, &y, &mut w, opts);
+            stats.rhs_evaluations += 6;
+            if err <= 1.0 && err.is_finite() {
+                stats.accepted += 1;
+                // The step the controller accepted; a step cut back to an event keeps it for the
+                // next proposal.
+                let h_accepted = h;
+                if !tracker.is_empty() {
+                    let s = cut_at_event(p, &seg, t, h, &y, &mut w, opts, &mut tracker)?;
+                    stats.rhs_evaluations += 6 * s.1;
+                    if s.0 < h {
+                        (h, last) = (s.0, false);
+                    }
+                }
+                let tn = if last { seg.b } else { t + h };
+                build_dense(h, &y, &mut w);
+                w.emit(grid, &mut next_out, (t, tn, h), &mut observe);
+                y.copy_from_slice(&w.ynew);
+                let k6 = std::mem::take(&mut w.k[6]);
+                w.k[0].copy_from_slice(&k6);
+                w.k[6] = k6;
+                if !tracker.is_empty() && tracker.flipped() {
+                    tracker.commit(tn, &mut on_event)?;
+                }
+                t = tn;
+                h_prev = Some(h_accepted);
+                let fac = (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
+                h = h_accepted * fac;
+            } else {
+                stats.rejected += 1;
+                let fac = if err.is_finite() {
+                    (0.9 * err.powf(-0.2)).clamp(0.1, 0.9)
+                } else {
+                    0.1
+                };
+                h *= fac;
+            }
+        }
+    }
+    while next_out <= grid.n {
+        observe(grid.t(next_out), &y);
+        next_out += 1;
+    }
+    Ok((y, stats))
+}
+
+/// The length of the next trial step from t, proposed `h`: within `h_max`, landing on the
+/// segment's end when it nearly reaches it (then `true`); an error when the step budget is spent
+/// or the step underflows.
+fn next_step(t: f64, h: f64, seg: &Segment, opts: &Options, stats: &Stats) -> Result<(f64, bool)> {
+    if stats.accepted + stats.rejected >= opts.max_steps {
+        return Err(Error::Solver(format!(
+            "dopri5: step budget {} exhausted at t = {t}",
+            opts.max_steps
+        )));
+    }
+    let h = if opts.h_max > 0.0 {
+        h.min(opts.h_max)
+    } else {
+        h
+    };
+    let last = t + h >= seg.b - 1e-12 * (1.0 + seg.b.abs());
+    let h = if last { seg.b - t } else { h };
+    if h <= 1e-14 * (1.0 + t.abs()) {
+        return Err(Error::Solver(format!(
+            "dopri5: step size underflow at t = {t}"
+        )));
+    }
+    Ok((h, last))
+}
+
+/// Refuses a wrong initial state, tolerances that are not positive and finite, and a problem
+/// too stiff for the step budget (before the first step).
+fn check<P: OdeProblem + ?Sized>(p: &P, y0: &[f64], grid: &Grid, opts: &Options) -> Result<()> {
     let n = p.dim();
     if y0.len() != n {
         return Err(Error::Solver(format!(
@@ -143,111 +279,7 @@ pub fn integrate_events<P: OdeProblem + ?Sized>(
             opts.max_steps
         )));
     }
-    let z = || vec![0.0; n];
-    let mut w = Work {
-        k: [z(), z(), z(), z(), z(), z(), z()],
-        ytmp: z(),
-        ynew: z(),
-        cont: [z(), z(), z(), z(), z()],
-    };
-    let mut stats = Stats::default();
-    let mut y = y0.to_vec();
-    let mut g0 = vec![0.0; p.n_events()];
-    p.events(grid.t0, &y, &mut g0);
-    let mut tracker = Tracker::new(g0, n);
-    observe(grid.t0, &y);
-    let mut next_out = 1usize;
-    let t_end = grid.t_end();
-    let mut h_prev: Option<f64> = None;
-    for seg in segments(grid.t0, t_end, &p.breakpoints()) {
-        let mut t = seg.a;
-        p.rhs(seg.clamp(t), &y, &mut w.k[0]);
-        stats.rhs_evaluations += 1;
-        let mut h = match h_prev {
-            Some(h) => h.min(seg.b - seg.a),
-            None => initial_step(p, &seg, t, &y, &mut w, opts),
-        };
-        while t < seg.b {
-            if stats.accepted + stats.rejected >= opts.max_steps {
-                return Err(Error::Solver(format!(
-                    "dopri5: step budget {} exhausted at t = {t}",
-                    opts.max_steps
-                )));
-            }
-            if opts.h_max > 0.0 {
-                h = h.min(opts.h_max);
-            }
-            let mut last = t + h >= seg.b - 1e-12 * (1.0 + seg.b.abs());
-            if last {
-                h = seg.b - t;
-            }
-            if h <= 1e-14 * (1.0 + t.abs()) {
-                return Err(Error::Solver(format!(
-                    "dopri5: step size underflow at t = {t}"
-                )));
-            }
-            let err = trial_step(p, &seg, t, h, &y, &mut w, opts);
-            stats.rhs_evaluations += 6;
-            if err <= 1.0 && err.is_finite() {
-                stats.accepted += 1;
-                // The step the controller accepted; a step cut back to an event keeps it for the
-                // next proposal.
-                let h_accepted = h;
-                if !tracker.is_empty() {
-                    let s = cut_at_event(p, &seg, t, h, &y, &mut w, opts, &mut tracker)?;
-                    stats.rhs_evaluations += 6 * s.1;
-                    if s.0 < h {
-                        (h, last) = (s.0, false);
-                    }
-                }
-                let tn = if last { seg.b } else { t + h };
-                // Dense output for grid points in (t, tn].
-                build_dense(h, &y, &mut w);
-                while next_out <= grid.n && grid.t(next_out) <= tn + 1e-12 * (1.0 + tn.abs()) {
-                    let to = grid.t(next_out);
-                    if (to - tn).abs() <= 1e-12 * (1.0 + tn.abs()) {
-                        observe(to, &w.ynew);
-                    } else {
-                        let th = (to - t) / h;
-                        let th1 = 1.0 - th;
-                        for i in 0..n {
-                            w.ytmp[i] = w.cont[0][i]
-                                + th * (w.cont[1][i]
-                                    + th1
-                                        * (w.cont[2][i]
-                                            + th * (w.cont[3][i] + th1 * w.cont[4][i])));
-                        }
-                        observe(to, &w.ytmp);
-                    }
-                    next_out += 1;
-                }
-                y.copy_from_slice(&w.ynew);
-                let k6 = std::mem::take(&mut w.k[6]);
-                w.k[0].copy_from_slice(&k6);
-                w.k[6] = k6;
-                if !tracker.is_empty() && tracker.flipped() {
-                    tracker.commit(tn, &mut on_event)?;
-                }
-                t = tn;
-                h_prev = Some(h_accepted);
-                let fac = (0.9 * err.max(1e-10).powf(-0.2)).clamp(0.2, 5.0);
-                h = h_accepted * fac;
-            } else {
-                stats.rejected += 1;
-                let fac = if err.is_finite() {
-                    (0.9 * err.powf(-0.2)).clamp(0.1, 0.9)
-                } else {
-                    0.1
-                };
-                h *= fac;
-            }
-        }
-    }
-    while next_out <= grid.n {
-        observe(grid.t(next_out), &y);
-        next_out += 1;
-    }
-    Ok((y, stats))
+    Ok(())
 }
 
 /// After an accepted trial step of length `h` from (t, y) (its stages in `w`): when the step
