@@ -118,8 +118,7 @@ fn monolithic(b: &ModalBridge, cars: usize, v: f64, dt: f64, m: Mono) -> (f64, f
         peak(&a),
         events.iter().filter(|e| e.lift_off).count(),
     )
-    // divide them: v dt = 2.5 m / 390 = 6.4 mm (dt = 1.28e-4 s at 180 km/h, 8.5e-5 s at 270).
-    // Measured (w_max / a_max):
+}
 
 /// Three speeds of a 3-car train on the target bridge: 180 km/h, 270 km/h (resonance of the
 /// first mode with the car length, v = f1 D / 2 = 6 Hz × 25 m / 2 = 75 m/s) and 360 km/h, where
@@ -131,7 +130,8 @@ fn same_step_as_the_monolithic_newmark_to_round_off() {
     // The condensation is exact algebra: at the same step (no lift-off at these speeds) the fast
     // passage is the monolithic Newmark solve. The monolithic Newmark lands its steps on the
     // wheelsets' entries and exits (multiples of 2.5 m / v here), so the step is chosen to
-    // divide them: v dt = 2.5 m / 390 = 6.4 mm (dt = 1.28e-4 s at 180 km/h, 8.5e-5 s at 270). Measured (w_max / a_max):
+    // divide them: v dt = 2.5 m / 390 = 6.4 mm (dt = 1.28e-4 s at 180 km/h, 8.5e-5 s at 270).
+    // Measured (w_max / a_max):
     // 1.3e-10 / 1.4e-8 at 180 km/h, 1.9e-11 / 1.7e-8 at 270 km/h.
     let b = target_bridge();
     let mut work = RailCarWork::default();
