@@ -8,15 +8,20 @@ use clap::{Args, ValueEnum};
 
 use crate::en1991::Deck;
 use crate::error::{Error, Result};
+use crate::scenario::Scenario;
 use crate::sweep::input::{self, ModeRule};
+use crate::sweep::railcar::{self, RailCarTrain};
 use crate::sweep::sprung::AxleVehicle;
-use crate::sweep::{output, plot, run, run_all, Method, Model, Shard, SweepOutcome, SweepPlan};
+use crate::sweep::{
+    output, plot, run, run_all, BridgeCase, Method, Model, Shard, SweepOutcome, SweepPlan,
+    TrainCase,
+};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ModelArg {
     /// Moving axle loads (exact modal step by default).
     MovingForce,
-    /// Train of 10-DOF RailCars (not available yet).
+    /// Trains of 10-DOF RailCars (--cars N[,N2..], --car-length; the --scenario railcar block), condensed fixed-step Newmark.
     Railcar,
     /// One sprung mass per axle, mass P/g (--vehicle oscillator|wheel), integrated monolithically.
     SprungAxle,
@@ -50,7 +55,7 @@ pub enum DeckArg {
 
 #[derive(Args, Debug)]
 pub struct SweepArgs {
-    /// Trains: hslm-a1..a10, hslm-a1,hslm-a4, or a train file (JSON); repeatable.
+    /// Trains: hslm-a1..a10, hslm-a1,hslm-a4, or a train file (JSON); repeatable. Not for --model railcar (its trains are --cars).
     #[arg(long, value_name = "TRAINS")]
     pub train: Vec<String>,
     /// Speeds in km/h: START:STOP:STEP (e.g. 140:420:2.5), V1,V2,..., or both.
@@ -116,6 +121,12 @@ pub struct SweepArgs {
     /// Worker threads (0 = one per core); the results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// --model railcar: cars per train, N or N1,N2,... (a RailCar train is defined by its cars, not by an axle list; default the scenario's `cars`, 1).
+    #[arg(long, value_name = "N[,N2..]")]
+    pub cars: Option<String>,
+    /// --model railcar: distance between the front wheelsets of consecutive cars (m; default the scenario's `car_length`, 25).
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub car_length: Option<f64>,
 }
 
 pub fn run_cmd(a: SweepArgs) -> Result<()> {
@@ -251,19 +262,16 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
         (Some(AxleVehicleArg::Wheel), _) => AxleVehicle::Wheel,
         _ => AxleVehicle::Oscillator,
     };
-    let method = method(a)?;
+    let fixed = match model {
+        Model::Railcar => None,
+        _ => Some(method(a)?),
+    };
     let speeds = a
         .speeds
         .as_deref()
         .ok_or_else(|| Error::param("--speeds", "is required (e.g. --speeds 140:420:2.5, km/h)"))?;
     let speeds_kmh = input::parse_speeds(speeds)?;
-    if a.train.is_empty() {
-        return Err(Error::param(
-            "--train",
-            "is required (e.g. --train hslm-a1..a10, or a train file)",
-        ));
-    }
-    let trains = input::parse_trains(&a.train)?;
+    let (trains, railcar) = trains(a, model)?;
     let rule = match (&a.modes, a.max_frequency) {
         (Some(_), Some(_)) => {
             return Err(Error::param(
@@ -325,6 +333,11 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
             format!("must be in 0..=60 s, got {}", a.free_vibration),
         ));
     }
+    let method = match (fixed, &railcar) {
+        (Some(m), _) => m,
+        (None, Some(spec)) => railcar_method(a, &bridges, spec)?,
+        (None, None) => method(a)?,
+    };
     let plan = SweepPlan {
         bridges,
         trains,
@@ -335,9 +348,86 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
         limit_from,
         free_vibration: a.free_vibration,
         axle_vehicle,
+        railcar,
     };
     plan.validate()?;
     Ok(plan)
+}
+
+/// The trains of the plan: `--train` for the axle models, `--cars` for RailCars (and the cars).
+fn trains(a: &SweepArgs, model: Model) -> Result<(Vec<TrainCase>, Option<RailCarTrain>)> {
+    if model != Model::Railcar {
+        for (flag, on) in [
+            ("--cars", a.cars.is_some()),
+            ("--car-length", a.car_length.is_some()),
+        ] {
+            if on {
+                return Err(Error::param(flag, "is for --model railcar (its trains are RailCars); the other models take --train"));
+            }
+        }
+        if a.train.is_empty() {
+            return Err(Error::param(
+                "--train",
+                "is required (e.g. --train hslm-a1..a10, or a train file)",
+            ));
+        }
+        return Ok((input::parse_trains(&a.train)?, None));
+    }
+    if !a.train.is_empty() {
+        return Err(Error::param(
+            "--train",
+            "--model railcar sweeps trains of RailCars defined by their cars, not an axle list: give --cars N[,N2,...] (and --car-length, the --scenario railcar block)",
+        ));
+    }
+    let sc = match &a.scenario {
+        Some(p) => Scenario::load(p)?,
+        None => Scenario::default(),
+    };
+    if let Some(l) = a.car_length {
+        crate::error::check_positive("--car-length", l)?;
+    }
+    let spec = RailCarTrain {
+        car: sc.railcar,
+        car_length: a.car_length.unwrap_or(sc.car_length),
+        g: sc.g,
+    };
+    let cars = match &a.cars {
+        Some(s) => railcar::parse_cars(s)?,
+        None => vec![sc.cars],
+    };
+    let trains = cars
+        .iter()
+        .map(|&n| spec.train_case(n))
+        .collect::<Result<Vec<_>>>()?;
+    Ok((trains, Some(spec)))
+}
+
+/// The RailCar's method: Newmark at `--dt` or the default step of the plan's bridges.
+fn railcar_method(a: &SweepArgs, bridges: &[BridgeCase], spec: &RailCarTrain) -> Result<Method> {
+    let refuse = |flag: &str, what: &str| {
+        Err(Error::param(
+            flag,
+            format!("{what}: --model railcar steps Newmark (average acceleration) at --dt or its default step"),
+        ))
+    };
+    match a.method {
+        Some(SweepMethodArg::Exact) => {
+            return refuse("--method", "exact is the moving force's step")
+        }
+        Some(SweepMethodArg::Rk45) => {
+            return refuse("--method", "rk45 is not a RailCar sweep method")
+        }
+        _ => {}
+    }
+    if a.rtol.is_some() {
+        return refuse("--rtol", "is for --method rk45");
+    }
+    if a.samples_per_period.is_some() {
+        return refuse("--samples-per-period", "is for --method exact");
+    }
+    Ok(Method::Newmark {
+        dt: railcar::step(a.dt, bridges, &spec.car)?,
+    })
 }
 
 fn method(a: &SweepArgs) -> Result<Method> {

@@ -74,6 +74,7 @@ pub fn target_plan(samples_per_period: f64) -> Result<SweepPlan> {
         limit_from: "ballasted".into(),
         free_vibration: 1.0,
         axle_vehicle: Default::default(),
+        railcar: None,
     })
 }
 

@@ -9,13 +9,14 @@
 //!
 //! Models plug in through [`PassageSolver`]: the moving force (exact modal step, or Dormand–Prince
 //! / Newmark-β on the same equations) and the sprung axles ([`sprung::SprungAxleSolver`]: one
-//! sprung mass of mass P/g per axle, monolithic modal solve); `railcar` is refused until its
-//! model lands.
+//! sprung mass of mass P/g per axle, monolithic modal solve) and trains of RailCars
+//! ([`railcar::RailCarSolver`]: the 10-DOF cars condensed onto their contacts, fixed-step Newmark).
 
 pub mod bench;
 pub mod input;
 pub mod output;
 pub mod plot;
+pub mod railcar;
 pub mod sprung;
 
 use rayon::prelude::*;
@@ -33,7 +34,7 @@ use crate::physics::{
 pub enum Model {
     /// A train of moving axle loads.
     MovingForce,
-    /// A train of 10-DOF RailCars (issue 12; not available yet).
+    /// A train of 10-DOF RailCars on unilateral contacts (`--cars N`).
     Railcar,
     /// One sprung mass per axle (mass P/g; the seed's oscillator or the wheel preset).
     SprungAxle,
@@ -134,6 +135,9 @@ pub struct SweepPlan {
     /// The template of every axle of the sprung-axle model (oscillator when absent).
     #[serde(default)]
     pub axle_vehicle: sprung::AxleVehicle,
+    /// The cars of the railcar model's trains (absent for the other models).
+    #[serde(default)]
+    pub railcar: Option<railcar::RailCarTrain>,
 }
 
 /// Largest number of passages of one sweep.
@@ -366,7 +370,7 @@ impl PassageSolver for MovingForceSolver {
     }
 }
 
-/// The solver of the plan's model; the RailCar is refused until it exists.
+/// The solver of the plan's model.
 pub fn solver(plan: &SweepPlan) -> Result<Box<dyn PassageSolver>> {
     match plan.model {
         Model::MovingForce => Ok(Box::new(MovingForceSolver::new(plan)?)),
@@ -374,10 +378,7 @@ pub fn solver(plan: &SweepPlan) -> Result<Box<dyn PassageSolver>> {
             let template = plan.axle_vehicle.params();
             Ok(Box::new(sprung::SprungAxleSolver::new(plan, &template)?))
         }
-        Model::Railcar => Err(Error::param(
-            "--model",
-            "`railcar` is not available yet: the sweep solves moving-force and sprung-axle trains today; the RailCar model plugs in here when it lands (issue 12)",
-        )),
+        Model::Railcar => Ok(Box::new(railcar::RailCarSolver::new(plan)?)),
     }
 }
 
