@@ -41,6 +41,8 @@ pub enum BenchModel {
     MovingForce,
     /// One sprung mass per axle (RK45), on a 90-passage subset of the target.
     SprungAxle,
+    /// A train of 8 RailCars, 113 passages, against 1 ms per passage and car.
+    Railcar,
 }
 
 /// The target wall time (s).
@@ -95,6 +97,10 @@ pub fn run(a: &SweepBenchArgs) -> Result<()> {
     let vehicle = match (a.model, a.vehicle) {
         (BenchModel::SprungAxle, v) => v.unwrap_or_default(),
         (_, Some(_)) => return Err(Error::param("--vehicle", "is for --model sprung-axle")),
+        (BenchModel::Railcar, None) if a.study => {
+            return Err(Error::param("--study", "is for --model moving-force"))
+        }
+        (BenchModel::Railcar, None) => return super::railcar::bench(a.repeats, a.threads),
         (BenchModel::MovingForce, None) => return run_moving_force(a),
     };
     if a.study {

@@ -7,7 +7,7 @@
 //! maximum for the DAF (the same modal influence line as the moving force) and the resonance
 //! marks of the plot; the passage itself is the 10-DOF cars on their unilateral contacts
 //! ([`RailCarSolver`]). The step is `--dt`, or [`RailCarPassage::auto_step`] of the stiffest
-//! bridge of the plan (48 steps per period of the fastest of its top mode and the wheelsets'
+//! bridge of the plan (96 steps per period of the fastest of its top mode and the wheelsets'
 //! contact mode), one step for the whole plan.
 
 use serde::{Deserialize, Serialize};
@@ -159,6 +159,7 @@ impl RailCarSolver {
                 monitor: b.monitor,
                 free_vibration: plan.free_vibration,
                 dt,
+                contact_correction: true,
             };
             let p = RailCarPassage::new(&mb, spec.car.clone(), spec.g, opts)
                 .map_err(|e| name_bridge(e, &b.name))?;
@@ -203,4 +204,71 @@ impl super::PassageSolver for RailCarSolver {
     fn static_max(&self, bridge: usize, train: usize, work: &mut PassageWork) -> Result<f64> {
         Ok(self.exact[bridge].static_peak(&self.trains[train], work)?.0)
     }
+}
+
+/// Cars of the bench's train.
+pub const BENCH_CARS: usize = 8;
+
+/// The target, ms per passage and car.
+pub const TARGET_MS: f64 = 1.0;
+
+/// The bench plan: the target bridge (L = 15 m, f1 = 6 Hz, ζ = 1.35 %, 3 modes, midspan)
+/// × `railcar-x8` (the default coach, 25 m apart) × 140..420 km/h step 2.5, at `steps_per_period`.
+pub fn bench_plan(steps_per_period: f64) -> Result<SweepPlan> {
+    let mut plan = super::bench::target_plan(6.0)?;
+    let spec = RailCarTrain {
+        car: RailCarParams::default(),
+        car_length: crate::scenario::DEFAULT_CAR_LENGTH,
+        g: crate::scenario::Scenario::default().g,
+    };
+    let mb = ModalBridge::new(plan.bridges[0].params.clone())?;
+    plan.trains = vec![spec.train_case(BENCH_CARS)?];
+    plan.model = super::Model::Railcar;
+    plan.method = Method::Newmark {
+        dt: RailCarPassage::step_for(&mb, &spec.car, steps_per_period),
+    };
+    plan.railcar = Some(spec);
+    Ok(plan)
+}
+
+/// `vbi bench sweep --model railcar`: the best wall time of `repeats` runs of [`bench_plan`] at
+/// the default step, its ratio to 1 ms per passage and car, and the peaks against the same sweep
+/// at a quarter of the step (the a_max error is second order in the step).
+pub fn bench(repeats: u32, threads: usize) -> Result<()> {
+    let plan = bench_plan(crate::physics::railcar_passage::STEPS_PER_PERIOD)?;
+    let nop = || {};
+    super::run_all(&plan, threads, &nop)?;
+    let mut best = f64::INFINITY;
+    let mut out = None;
+    for _ in 0..repeats {
+        let t0 = std::time::Instant::now();
+        out = Some(super::run_all(&plan, threads, &nop)?);
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    let out = out.expect("at least one repeat");
+    let fine = bench_plan(4.0 * crate::physics::railcar_passage::STEPS_PER_PERIOD)?;
+    let reference = super::run_all(&fine, threads, &nop)?;
+    let (ew, ea) = super::bench::max_rel_diff(&out, &reference);
+    let threads = if threads == 0 {
+        rayon::current_num_threads()
+    } else {
+        threads
+    };
+    let per = best * 1e3 / (plan.jobs() * BENCH_CARS) as f64;
+    let met = |ok: bool| if ok { "met" } else { "NOT met" };
+    println!(
+        "vbi bench sweep --model railcar: L = 15 m, f1 = 6 Hz, zeta = 1.35 %, 3 modes, midspan x railcar-x{BENCH_CARS} (25 m cars) x 140..420 km/h step 2.5 = {} passages, {}, {threads} thread(s), best of {repeats} after a warm-up",
+        plan.jobs(),
+        plan.method.describe()
+    );
+    println!("  wall time            : {best:>8.3} s   ({per:.3} ms per passage and car)");
+    println!(
+        "  ratio to 1 ms per passage and car: {:>5.2}   (target <= 1: {})",
+        per / TARGET_MS,
+        met(per <= TARGET_MS)
+    );
+    println!(
+        "  against a quarter of the step: max |rel. diff| w_max {ew:.1e}, a_max {ea:.1e} (the monolithic checks: tests of railcar_passage)"
+    );
+    Ok(())
 }

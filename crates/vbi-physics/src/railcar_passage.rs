@@ -12,6 +12,9 @@
 //! force would turn negative at the end of a step lifts off for that step (the step is re-solved,
 //! and counted); a lifted one whose gap closes touches down the same way.
 //!
+//! The step resolves the fastest component (the wheelsets on their contact springs for real
+//! cars), whose period error is pre-warped away ([`corrected_contact`]).
+//!
 //! The peaks of |w| and |a| at the monitored point are the step maxima refined by the parabola
 //! through the three samples around them ([`RailCarPeaks`]).
 
@@ -26,9 +29,10 @@ use vbi_core::{check_positive, Error, Result};
 /// Most steps of one passage (a bound checked before the loop starts).
 pub const MAX_STEPS: usize = 50_000_000;
 
-/// Default steps per period of the bridge's highest kept mode (the accuracy study in
-/// `tests/sweep_railcar.rs` shows w_max, a_max within 1e-3 of the converged monolithic solve).
-pub const STEPS_PER_PERIOD: f64 = 48.0;
+/// Default steps per period of the fastest component (the contact mode for the default coach):
+/// with the contact correction, w_max and a_max within 1e-3 of the converged solve (the study in
+/// `crates/vbi-physics/tests/railcar_passage.rs`, `vbi bench sweep --model railcar`).
+pub const STEPS_PER_PERIOD: f64 = 96.0;
 
 /// The condensed car of one contact pattern (bit k set: wheelset k presses).
 #[derive(Clone, Debug)]
@@ -99,6 +103,9 @@ pub struct RailCarPassageOptions {
     pub free_vibration: f64,
     /// Newmark step (s).
     pub dt: f64,
+    /// Correct the contact stiffness for Newmark's period error of the contact mode
+    /// ([`corrected_contact`]; on by default in the sweep).
+    pub contact_correction: bool,
 }
 
 /// Passages of trains of identical RailCars over one modal bridge (see the module docs).
@@ -140,6 +147,11 @@ impl RailCarPassage {
             return Err(Error::param("free_vibration", "must be >= 0 s"));
         }
         let h = opts.dt;
+        let car = if opts.contact_correction {
+            corrected_contact(car, h)
+        } else {
+            car
+        };
         let (a0, a1) = (4.0 / (h * h), 2.0 / h);
         let bm = 0.5 * bridge.params().mass_per_length * l;
         let bc: Vec<f64> = bridge.damping_rates().iter().map(|r| bm * r).collect();
@@ -492,6 +504,21 @@ impl RailCarWork {
         self.offsets.clear();
         self.rot.clear();
     }
+}
+
+/// The car with its contact stiffness corrected for Newmark's period error at step `h`.
+///
+/// The trapezoidal rule maps a mode of frequency ω to (2/h) atan(ωh/2): the wheelsets bouncing
+/// on their contact springs (~168 Hz) ring lightly damped (ζ ≈ 0.9 %) for tens of periods after
+/// each entry, and their phase error moves the peak bridge acceleration by ~1 % at 48 steps per
+/// period. Pre-warping that mode, ω̃ = (2/h) tan(ωh/2), i.e. k̃_h + k1 = (k_h + k1)(tan x / x)²
+/// with x = ωh/2, gives it its exact frequency on rigid track; the quasi-static coupling moves by
+/// (k̃_h − k_h) k1 / k_h² ≈ 1e-6 (the contact spring is 1000× stiffer than the primary).
+pub fn corrected_contact(car: RailCarParams, h: f64) -> RailCarParams {
+    let x = 0.5 * car.omega_max() * h;
+    let r = if x > 0.0 && x < 1.0 { x.tan() / x } else { 1.0 };
+    let k_h = (car.k_h + car.k1) * r * r - car.k1;
+    RailCarParams { k_h, ..car }
 }
 
 /// C y for the car's suspension damping C = Σ c a aᵀ, by its six connections (three nonzeros

@@ -27,10 +27,15 @@ fn target_bridge() -> ModalBridge {
 }
 
 fn fast(b: &ModalBridge, dt: f64) -> RailCarPassage {
+    with_correction(b, dt, true)
+}
+
+fn with_correction(b: &ModalBridge, dt: f64, contact_correction: bool) -> RailCarPassage {
     let opts = RailCarPassageOptions {
         monitor: 0.5 * b.params().length,
         free_vibration: 1.0,
         dt,
+        contact_correction,
     };
     RailCarPassage::new(b, RailCarParams::default(), G, opts).unwrap()
 }
@@ -139,7 +144,9 @@ fn same_step_as_the_monolithic_newmark_to_round_off() {
         let v = kmh / 3.6;
         let dt = 2.5 / (390.0 * v);
         let (w, a, lifts) = monolithic(&b, 3, v, dt, Mono::Newmark);
-        let r = fast(&b, dt).run(3, CAR_LENGTH, v, &mut work).unwrap();
+        let r = with_correction(&b, dt, false)
+            .run(3, CAR_LENGTH, v, &mut work)
+            .unwrap();
         assert_eq!((lifts, r.lift_offs), (0, 0));
         let (ew, ea) = (r.peaks.w_max / w - 1.0, r.peaks.a_max / a - 1.0);
         println!("{kmh} km/h: same-step w_max {ew:.1e}, a_max {ea:.1e}");
@@ -153,24 +160,26 @@ fn same_step_as_the_monolithic_newmark_to_round_off() {
 #[test]
 fn default_step_agrees_with_the_converged_monolithic_solve_within_0_1_percent() {
     // Reference: RailCarSystem by RK45 at rtol 1e-10 (lift-off and touch-down located events),
-    // sampled every 2e-5 s. Measured relative errors of the default step (48 steps per period of
-    // the wheelsets' contact mode, dt = 1.28e-4 s), w_max / a_max:
-    //   180 km/h  -1.3e-5 / 4.7e-5
-    //   270 km/h   7.5e-6 / 7.6e-4   (resonance)
-    //   360 km/h  -2.8e-6 / 2.4e-4   (3 lift-offs, as in the reference)
-    // The a_max error is second order in the step: 1.7e-3 at 32, 4.2e-4 at 64 steps per period.
+    // sampled every 2e-5 s. The default step (96 steps per period of the wheelsets' contact mode,
+    // dt = 6.4e-5 s, contact correction on); measured relative errors w_max / a_max:
+    //   3 cars 180 km/h    -6.2e-7 / -1.4e-4
+    //   3 cars 270 km/h     1.8e-6 /  3.6e-6   (resonance, v = f1 D / 2)
+    //   3 cars 360 km/h    -4.6e-7 /  4.2e-5   (3 lift-offs, as in the reference)
+    //   8 cars 217.5 km/h  -7.6e-7 /  7.1e-4   (the worst speeds of the bench sweep without
+    //   8 cars 310 km/h    -5.3e-7 / -9.6e-5    the correction: 1.3e-2 there at 48 steps)
     let b = target_bridge();
     let car = RailCarParams::default();
     let mut work = RailCarWork::default();
-    for kmh in SPEEDS_KMH {
+    let cases = [(3, 180.0), (3, 270.0), (3, 360.0), (8, 217.5), (8, 310.0)];
+    for (cars, kmh) in cases {
         let v = kmh / 3.6;
-        let (rw, ra, lifts) = monolithic(&b, 3, v, 2e-5, Mono::Rk45(1e-10));
+        let (rw, ra, lifts) = monolithic(&b, cars, v, 2e-5, Mono::Rk45(1e-10));
         let r = fast(&b, RailCarPassage::auto_step(&b, &car))
-            .run(3, CAR_LENGTH, v, &mut work)
+            .run(cars, CAR_LENGTH, v, &mut work)
             .unwrap();
         let (ew, ea) = (r.peaks.w_max / rw - 1.0, r.peaks.a_max / ra - 1.0);
         println!(
-            "{kmh} km/h: w_max {ew:.1e}, a_max {ea:.1e}, lift-offs {}",
+            "{cars} cars {kmh} km/h: w_max {ew:.1e}, a_max {ea:.1e}, lift-offs {} (reference {lifts})",
             r.lift_offs
         );
         assert!(
@@ -178,16 +187,29 @@ fn default_step_agrees_with_the_converged_monolithic_solve_within_0_1_percent() 
             "{kmh} km/h: {ew:e} {ea:e}"
         );
         assert_eq!(r.lift_offs, lifts, "{kmh} km/h");
-        let coarse = fast(&b, RailCarPassage::step_for(&b, &car, 24.0))
-            .run(3, CAR_LENGTH, v, &mut work)
-            .unwrap();
-        if kmh == 270.0 {
-            // Halving the step from 24 to 48 steps per period: observed order ~2 on a_max.
-            let ec = coarse.peaks.a_max / ra - 1.0;
-            let order = (ec / ea).abs().log2();
-            assert!((1.5..2.7).contains(&order), "order {order}: {ec:e} {ea:e}");
-        }
     }
+}
+
+#[test]
+fn uncorrected_newmark_converges_at_second_order() {
+    // Without the contact correction the a_max error is Newmark's period error of the contact
+    // mode: 3 cars at 270 km/h, 24 -> 48 steps per period. Measured: 7.6e-4 at 48, order ~2.
+    let b = target_bridge();
+    let car = RailCarParams::default();
+    let v = 75.0;
+    let (_, ra, _) = monolithic(&b, 3, v, 2e-5, Mono::Rk45(1e-10));
+    let mut work = RailCarWork::default();
+    let err = |spp: f64, work: &mut RailCarWork| {
+        let dt = RailCarPassage::step_for(&b, &car, spp);
+        let r = with_correction(&b, dt, false)
+            .run(3, CAR_LENGTH, v, work)
+            .unwrap();
+        r.peaks.a_max / ra - 1.0
+    };
+    let (e1, e2) = (err(24.0, &mut work), err(48.0, &mut work));
+    let order = (e1 / e2).abs().log2();
+    println!("uncorrected: {e1:.2e} at 24, {e2:.2e} at 48 steps per period, order {order:.2}");
+    assert!((1.5..2.7).contains(&order), "order {order}: {e1:e} {e2:e}");
 }
 
 #[test]
@@ -238,6 +260,7 @@ fn bad_input_is_an_error_naming_the_field() {
         monitor,
         free_vibration: 1.0,
         dt,
+        contact_correction: true,
     };
     for (o, field) in [
         (opts(16.0, 1e-4), "monitor"),
