@@ -406,7 +406,14 @@ impl RailCarPassage {
             }
         }
         work.qn.copy_from_slice(&work.rhs);
-        cholesky_solve(&mut work.b, n, &mut work.qn);
+        if work.on.iter().zip(&work.mask).any(|(o, m)| o & m != 0) {
+            cholesky_solve(&mut work.b, n, &mut work.qn);
+        } else {
+            // No contact on the span: the modes are uncoupled.
+            for (x, a) in work.qn.iter_mut().zip(&self.a_eff) {
+                *x /= a;
+            }
+        }
     }
 
     /// The cars' new states from the bridge's into `work.trial`; switches the contacts that
@@ -578,36 +585,40 @@ fn pattern(
 }
 
 /// Solves the symmetric positive definite n × n system `b` x = `x` in place (b is overwritten by
-/// its Cholesky factor).
+/// its Cholesky factor, with the reciprocals of its diagonal on the diagonal).
 fn cholesky_solve(b: &mut [f64], n: usize, x: &mut [f64]) {
     for j in 0..n {
-        let mut d = b[j * n + j];
-        for k in 0..j {
-            d -= b[j * n + k] * b[j * n + k];
-        }
-        let d = d.sqrt();
-        b[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = b[i * n + j];
-            for k in 0..j {
-                s -= b[i * n + k] * b[j * n + k];
-            }
-            b[i * n + j] = s / d;
+        let (done, rest) = b.split_at_mut((j + 1) * n);
+        let row_j = &mut done[j * n..];
+        let d = row_j[j] - row_j[..j].iter().map(|v| v * v).sum::<f64>();
+        let inv = 1.0 / d.sqrt();
+        row_j[j] = inv;
+        for row_i in rest.chunks_exact_mut(n) {
+            let s = row_i[j]
+                - row_i[..j]
+                    .iter()
+                    .zip(&row_j[..j])
+                    .map(|(a, c)| a * c)
+                    .sum::<f64>();
+            row_i[j] = s * inv;
         }
     }
     for i in 0..n {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= b[i * n + k] * x[k];
-        }
-        x[i] = s / b[i * n + i];
+        let row = &b[i * n..][..n];
+        let s = x[i]
+            - row[..i]
+                .iter()
+                .zip(&x[..i])
+                .map(|(a, c)| a * c)
+                .sum::<f64>();
+        x[i] = s * row[i];
     }
     for i in (0..n).rev() {
         let mut s = x[i];
         for k in i + 1..n {
             s -= b[k * n + i] * x[k];
         }
-        x[i] = s / b[i * n + i];
+        x[i] = s * b[i * n + i];
     }
 }
 
