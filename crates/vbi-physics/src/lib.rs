@@ -18,7 +18,8 @@
 //! the 10-DOF [`RailCarParams`] with its exact stepper [`RailCarStepper`] (Van Loan's matrix
 //! exponential, lift-off located inside a step) and trains of RailCars on either bridge
 //! [`RailCarSystem`] (on a [`Beam`]), integrated with lift-off and touch-down as events by
-//! [`switching`]. Every sub-step loop is bounded before it starts ([`sdof::bounded_substeps`]).
+//! [`switching`], and for the sweeps [`RailCarPassage`] (fixed-step Newmark with each car condensed
+//! onto its contacts). Every sub-step loop is bounded before it starts ([`sdof::bounded_substeps`]).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
