@@ -9,7 +9,9 @@
 //! - [`master::CoSimSlave`]: what the master needs of a slave (implemented by `Instance` and by the
 //!   in-process mocks of [`master::mock`]).
 //! - [`master::Master`]: Jacobi / Gauss–Seidel macro steps with input extrapolation of order 0..2,
-//!   restart times, recording.
+//!   restart times, recording; explicit, iterative (Aitken), IQN-ILS and interface-Jacobian
+//!   coupling ([`master::Coupling`]) with rollback, adaptive macro steps, energy residuals and
+//!   run statistics ([`master::Stats`]).
 //! - [`master::system::SystemSpec`]: a system of components and connections (serde JSON).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.

@@ -150,6 +150,15 @@ type OutputDerivatives = unsafe extern "C" fn(
     *const Fmi2Integer,
     *mut Fmi2Real,
 ) -> Fmi2Status;
+type DirectionalDerivative = unsafe extern "C" fn(
+    Fmi2Component,
+    *const Fmi2ValueReference,
+    usize,
+    *const Fmi2ValueReference,
+    usize,
+    *const Fmi2Real,
+    *mut Fmi2Real,
+) -> Fmi2Status;
 type DoStep = unsafe extern "C" fn(Fmi2Component, Fmi2Real, Fmi2Real, Fmi2Boolean) -> Fmi2Status;
 
 /// The resolved FMI 2.0 functions. Those this importer always calls are required; the optional
@@ -178,6 +187,7 @@ pub struct Functions {
     pub deserialize_fmu_state: Option<Deserialize>,
     pub set_real_input_derivatives: Option<InputDerivatives>,
     pub get_real_output_derivatives: Option<OutputDerivatives>,
+    pub get_directional_derivative: Option<DirectionalDerivative>,
 }
 
 /// A dlopened shared library, closed on drop.
@@ -254,6 +264,7 @@ pub struct Needs {
     pub serialize: bool,
     pub input_derivatives: bool,
     pub output_derivatives: bool,
+    pub directional_derivative: bool,
 }
 
 impl Functions {
@@ -345,6 +356,12 @@ impl Functions {
                 OutputDerivatives,
                 needs.output_derivatives,
                 " although maxOutputDerivativeOrder > 0"
+            ),
+            get_directional_derivative: opt!(
+                "fmi2GetDirectionalDerivative",
+                DirectionalDerivative,
+                needs.directional_derivative,
+                " although providesDirectionalDerivative=\"true\""
             ),
         })
     }

@@ -165,6 +165,7 @@ impl Fmu {
             serialize: cs.can_serialize_fmu_state,
             input_derivatives: cs.can_interpolate_inputs,
             output_derivatives: cs.max_output_derivative_order > 0,
+            directional_derivative: cs.provides_directional_derivative,
         };
         let functions = Functions::resolve(&library, &binary, needs)
             .map_err(|e| Error::Fmi(format!("{}: {}", path.display(), strip_fmi(&e))))?;
@@ -326,6 +327,11 @@ pub struct Instance {
     component: Fmi2Component,
     name: String,
     fatal: bool,
+    /// fmi2 calls that returned a status, and fmi2DoStep calls among them (statistics).
+    calls: u64,
+    steps: u64,
+    /// The state saved for rollback ([`Instance::save_rollback`]), reused from step to step.
+    rollback: Option<FmuState>,
     // The FMU may keep pointers to these until fmi2FreeInstance: boxed so they never move.
     _callbacks: Box<Fmi2CallbackFunctions>,
     _env: Box<LogEnv>,
@@ -385,6 +391,9 @@ impl Instance {
             component,
             name: name.to_string(),
             fatal: false,
+            calls: 0,
+            steps: 0,
+            rollback: None,
             _callbacks: callbacks,
             _env: env,
             log,
@@ -451,6 +460,7 @@ impl Instance {
     /// Maps a status to Ok (fmi2OK, fmi2Warning) or an error naming the call.
     #[inline]
     fn check(&mut self, status: Fmi2Status, call: &'static str) -> Result<()> {
+        self.calls += 1;
         if status == FMI2_OK || status == FMI2_WARNING {
             return Ok(());
         }
@@ -547,7 +557,79 @@ impl Instance {
         let f = self.funcs()?.do_step;
         // SAFETY: live component, plain values.
         let s = unsafe { f(self.component, t, h, FMI2_TRUE) };
+        self.steps += 1;
         self.check(s, "fmi2DoStep")
+    }
+
+    /// fmi2 calls made so far that returned a status (every call but fmi2Instantiate and
+    /// fmi2FreeInstance), and the fmi2DoStep calls among them.
+    pub fn call_counts(&self) -> (u64, u64) {
+        (self.calls, self.steps)
+    }
+
+    /// fmi2GetDirectionalDerivative: `dv_unknown = J dv_known`, J = ∂unknowns/∂knowns.
+    pub fn get_directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        self.same_len("fmi2GetDirectionalDerivative", knowns.len(), dv_known.len())?;
+        self.same_len(
+            "fmi2GetDirectionalDerivative",
+            unknowns.len(),
+            dv_unknown.len(),
+        )?;
+        let f = self
+            .funcs()?
+            .get_directional_derivative
+            .ok_or_else(|| self.missing("fmi2GetDirectionalDerivative"))?;
+        // SAFETY: every array has the length passed with it.
+        let s = unsafe {
+            f(
+                self.component,
+                unknowns.as_ptr(),
+                unknowns.len(),
+                knowns.as_ptr(),
+                knowns.len(),
+                dv_known.as_ptr(),
+                dv_unknown.as_mut_ptr(),
+            )
+        };
+        self.check(s, "fmi2GetDirectionalDerivative")
+    }
+
+    /// Saves the FMU state for a rollback (fmi2GetFMUstate into the one state this instance
+    /// keeps for it, so the FMU allocates it only the first time).
+    pub fn save_rollback(&mut self) -> Result<()> {
+        match self.rollback.take() {
+            None => {
+                let st = self.get_state()?;
+                self.rollback = Some(st);
+                Ok(())
+            }
+            Some(mut st) => {
+                let r = self.update_state(&mut st);
+                self.rollback = Some(st);
+                r
+            }
+        }
+    }
+
+    /// Restores the state of the last [`Instance::save_rollback`] (fmi2SetFMUstate).
+    pub fn restore_rollback(&mut self) -> Result<()> {
+        match self.rollback.take() {
+            None => Err(Error::Fmi(format!(
+                "instance `{}`: no state saved to roll back to",
+                self.name
+            ))),
+            Some(st) => {
+                let r = self.set_state(&st);
+                self.rollback = Some(st);
+                r
+            }
+        }
     }
 
     #[inline]
@@ -826,6 +908,9 @@ impl Drop for Instance {
     fn drop(&mut self) {
         if self.fatal || self.component.is_null() {
             return;
+        }
+        if let Some(st) = self.rollback.take() {
+            let _ = self.free_state(st);
         }
         let f = self.fmu.inner.functions.free_instance;
         // SAFETY: live component, freed once; callbacks and log context are still alive.

@@ -68,6 +68,7 @@ pub struct CoSimulation {
     pub max_output_derivative_order: u32,
     pub can_get_and_set_fmu_state: bool,
     pub can_serialize_fmu_state: bool,
+    pub provides_directional_derivative: bool,
 }
 
 /// `<DefaultExperiment>` (all optional).
@@ -172,6 +173,7 @@ impl ModelDescription {
                 .unwrap_or(0),
             can_get_and_set_fmu_state: bool_attr(cs, "canGetAndSetFMUstate")?,
             can_serialize_fmu_state: bool_attr(cs, "canSerializeFMUstate")?,
+            provides_directional_derivative: bool_attr(cs, "providesDirectionalDerivative")?,
         };
         let default_experiment = match child("DefaultExperiment") {
             None => DefaultExperiment::default(),

@@ -37,8 +37,6 @@ struct Past {
 pub(super) struct History {
     /// Extrapolation / interpolation order p.
     p: usize,
-    /// Store the values (p > 0, or the master compares inputs with the newest values).
-    keep: bool,
     /// Times (newest first) and the number of valid entries.
     t: [f64; HIST],
     len: usize,
@@ -60,12 +58,10 @@ impl History {
         topo: &Topology,
         p: usize,
         output_derivatives: bool,
-        keep: bool,
     ) -> Self {
         let n = topo.conns.len();
         let mut h = History {
             p,
-            keep: keep || p > 0,
             t: [0.0; HIST],
             len: 0,
             conns: vec![Past::default(); n],
@@ -101,25 +97,90 @@ impl History {
         self.len == 0
     }
 
-    /// Accepts the point `t`: `value(ci)` is connection ci's source output there. After a
-    /// restart the older values are forgotten.
+    /// Past values held per connection (only the newest for p = 0).
     #[inline]
-    pub fn push(&mut self, t: f64, restart: bool, value: impl Fn(usize) -> f64) {
+    pub fn depth(&self) -> usize {
+        match self.p > 0 {
+            false => self.len.min(1),
+            true => self.len,
+        }
+    }
+
+    /// Connection `ci`'s value at the newest accepted point.
+    #[inline]
+    pub fn newest(&self, ci: usize) -> f64 {
+        self.conns[ci].y[0]
+    }
+
+    /// The polynomial through (`tn`, `yn`) and the newest `q` accepted values of connection
+    /// `ci` (q ≤ depth), evaluated at `t` (Newton's divided differences).
+    pub fn through(&self, ci: usize, yn: f64, tn: f64, q: usize, t: f64) -> f64 {
+        let (y, ts) = (&self.conns[ci].y, &self.t);
+        let mut xs = [tn; HIST + 1];
+        let mut c = [yn; HIST + 1];
+        xs[1..=q].copy_from_slice(&ts[..q]);
+        c[1..=q].copy_from_slice(&y[..q]);
+        // In-place divided differences: c[j] = f[x_0 .. x_j].
+        for k in 1..=q {
+            for j in (k..=q).rev() {
+                c[j] = (c[j] - c[j - 1]) / (xs[j] - xs[j - k]);
+            }
+        }
+        let mut v = c[q];
+        for j in (0..q).rev() {
+            v = v * (t - xs[j]) + c[j];
+        }
+        v
+    }
+
+    /// The local error estimate of connection `ci` over the step to (`tn`, `yn`): the largest
+    /// difference between the input polynomial `sent` and the best polynomial the master knows
+    /// after the step, the one through the new value and one past value more than the order p
+    /// allows. That polynomial passes through the newest past value and the new one, so at the
+    /// step's ends the difference is that of values; with `interior` (inputs interpolated through
+    /// an end value: the difference vanishes at both ends) it is taken in the middle as well. For
+    /// an explicit step this is the defect of the extrapolation at the end of the step, for an
+    /// interpolated one the interpolation error in its middle, for a shifted one the shift.
+    #[inline]
+    pub fn defect(&self, ci: usize, sent: &InputPoly, yn: f64, tn: f64, interior: bool) -> f64 {
+        let h = tn - self.t[0];
+        let e = (sent.value(h) - yn)
+            .abs()
+            .max((sent.u0 - self.conns[ci].y[0]).abs());
+        if interior {
+            let q = (self.p + 1).min(self.depth());
+            let mid = self.through(ci, yn, tn, q, self.t[0] + 0.5 * h);
+            return e.max((sent.value(0.5 * h) - mid).abs());
+        }
+        e
+    }
+
+    /// Accepts the point `t`: `values[places[ci]]` is connection ci's source output there;
+    /// `track(ci, before, after)` sees each connection's newest value before and after the
+    /// point (a caller's statistics in the same pass). After a restart the older values are
+    /// forgotten.
+    #[inline]
+    pub fn push(
+        &mut self,
+        t: f64,
+        restart: bool,
+        (values, places): (&[f64], &[usize]),
+        mut track: impl FnMut(usize, f64, f64),
+    ) {
         if restart {
             self.len = 0;
         }
         self.t.copy_within(0..HIST - 1, 1);
         self.t[0] = t;
         self.len = (self.len + 1).min(HIST);
-        if !self.keep {
-            return;
-        }
         let shift = self.p > 0;
-        for (ci, h) in self.conns.iter_mut().enumerate() {
+        for (ci, (h, &at)) in self.conns.iter_mut().zip(places).enumerate() {
+            let y = values[at];
+            track(ci, h.y[0], y);
             if shift {
                 h.y.copy_within(0..HIST - 1, 1);
             }
-            h.y[0] = value(ci);
+            h.y[0] = y;
         }
     }
 

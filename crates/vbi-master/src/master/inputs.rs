@@ -16,6 +16,14 @@ pub(super) struct InputPoly {
     pub order: usize,
 }
 
+impl InputPoly {
+    /// u(t_k + τ).
+    #[inline]
+    pub fn value(&self, tau: f64) -> f64 {
+        self.u0 + self.d[0] * tau + 0.5 * self.d[1] * tau * tau
+    }
+}
+
 /// Send buffers of one component.
 #[derive(Clone, Debug, Default)]
 struct Buffers {

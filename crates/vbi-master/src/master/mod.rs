@@ -1,5 +1,6 @@
 //! The co-simulation master algorithm: components, connections, Jacobi and Gauss–Seidel macro
-//! steps with input extrapolation of order 0, 1, 2.
+//! steps with input extrapolation of order 0, 1, 2; iterative, quasi-Newton and interface-Jacobian
+//! coupling with rollback; adaptive macro steps; energy residuals.
 //!
 //! The master is generic over [`CoSimSlave`] (implemented by [`crate::importer::Instance`] and by
 //! in-process mocks in the tests). One macro step from t_k to t_{k+1} = t_k + H:
@@ -37,6 +38,11 @@
 //! | `history::History` | past exchanged values (and output derivatives), the extrapolation and interpolation polynomials |
 //! | `recorder::Recorder` | chosen outputs at the output-grid points, into preallocated rows |
 //! | `schedule::Schedule` | the communication points (grid + restart points) |
+//! | `interface::Scales` | per connection: tolerances, scales, largest error estimate |
+//! | `implicit::Iteration`, `accel::Accelerator` | the iterations' unknowns and their updates |
+//! | `jacobian::InterfaceJacobian` | step-response sensitivities and the interface solve |
+//! | `adaptive::Clock` | the adaptive step's points and PI controller |
+//! | `energy::Energy` | the power bonds' energy residuals and NEPCE offsets |
 //!
 //! A macro step is two phases. *Advance*: for each component in stepping order, its input
 //! polynomials (predicted from the history), `fmi2SetReal` of values that
@@ -48,48 +54,67 @@
 //! input polynomials before it accepts: iterative coupling, quasi-Newton updates of the
 //! interface values and rejected adaptive steps all fit between the two phases.
 //!
-//! All buffers are allocated in [`Master::new`]; [`Master::step`] does not allocate.
+//! # Coupling schemes ([`Coupling`])
+//!
+//! - **Explicit** (the default): the above, each component steps once per macro step.
+//! - **Iterative** and **IQN-ILS** (`implicit`): the step is saved (every slave's
+//!   fmi2GetFMUstate and the plan's values), then repeated with inputs interpolated (order p)
+//!   through an iterate of the end values, updated by relaxation (constant or Aitken) or by
+//!   interface quasi-Newton (`accel`), until every connection's residual is within
+//!   atol + rtol · scale (`interface`); a step that does not converge is an error.
+//! - **Jacobian** (`jacobian`): a predictor step, the slaves' step-response sensitivities
+//!   (fmi2GetDirectionalDerivative), one linear solve of the interface problem, a corrector
+//!   step (Newton iterations where the slaves are not linear).
+//! - **Adaptive** macro steps (`adaptive`) with any scheme: a local error estimate from the
+//!   inputs' defects, a PI controller, rejected steps rolled back, landing exactly on restart
+//!   times. Iterated schemes and adaptive steps also put a point just before each restart time.
+//!
+//! Every accepted step updates the run's [`Stats`] and, for each [`PowerBond`], the energy
+//! residual (`energy`; optionally fed back, NEPCE).
+//!
+//! All buffers are allocated in [`Master::new`]; [`Master::step`] does not allocate (an
+//! adaptive run that takes more steps than foreseen grows the recorder's rows).
 //!
 //! [`fmi2SetRealInputDerivatives`]: crate::importer::Instance::set_real_input_derivatives
 
+mod accel;
+mod adaptive;
+mod energy;
 mod history;
+mod implicit;
 mod inputs;
+mod interface;
+mod jacobian;
 pub mod mock;
+mod options;
 mod plan;
 mod recorder;
 mod schedule;
 mod slave;
+mod stats;
 pub mod system;
 mod topology;
 
+pub use energy::BondEnergy;
+pub use options::{
+    AdaptiveOptions, Algorithm, Coupling, IterationOptions, MasterOptions, PowerBond, Relaxation,
+};
 pub use slave::CoSimSlave;
+pub use stats::Stats;
 
+use adaptive::Clock;
+use energy::Energy;
 use history::History;
-use inputs::Inputs;
-use plan::ExchangePlan;
+use implicit::Iteration;
+use inputs::{InputPoly, Inputs};
+use interface::Scales;
+use jacobian::InterfaceJacobian;
+use plan::{ExchangePlan, PlanSnapshot};
 use recorder::Recorder;
 use schedule::{Interval, Schedule};
 use topology::Topology;
 use vbi_core::Grid;
 use vbi_core::Result;
-
-/// Coupling algorithm.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Algorithm {
-    /// All components step in parallel from the values at t_k.
-    Jacobi,
-    /// Components step one after another; later ones use the earlier ones' new values.
-    GaussSeidel,
-}
-
-impl Algorithm {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Algorithm::Jacobi => "jacobi",
-            Algorithm::GaussSeidel => "gauss-seidel",
-        }
-    }
-}
 
 /// A connection between two components by index and variable name.
 #[derive(Clone, Debug, PartialEq)]
@@ -98,36 +123,13 @@ pub struct Link {
     pub to: (usize, String),
 }
 
-/// Options of the master.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MasterOptions {
-    pub algorithm: Algorithm,
-    /// Input extrapolation / interpolation order p ∈ {0, 1, 2}.
-    pub extrapolation: usize,
-    /// Use the sources' `fmi2GetRealOutputDerivatives` (up to their `maxOutputDerivativeOrder`)
-    /// instead of finite differences of past values, for outputs that ModelStructure declares
-    /// independent of every input (others keep the finite differences).
-    pub output_derivatives: bool,
-    /// Stepping / evaluation order (component indices); empty = as given.
-    pub order: Vec<usize>,
-    /// Passes over the components at each communication point to make direct-feedthrough outputs
-    /// consistent with the new inputs.
-    pub sweeps: usize,
-    /// Times where inputs are not smooth (see the module docs).
-    pub restart_times: Vec<f64>,
-}
-
-impl Default for MasterOptions {
-    fn default() -> Self {
-        MasterOptions {
-            algorithm: Algorithm::Jacobi,
-            extrapolation: 0,
-            output_derivatives: false,
-            order: Vec::new(),
-            sweeps: 2,
-            restart_times: Vec::new(),
-        }
-    }
+/// Where the input polynomials of a component's step come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Source {
+    /// Extrapolated from the history (Gauss–Seidel: interpolated through new values).
+    Predicted,
+    /// Interpolated through the iterate of the end values (`Master::guess`).
+    Guess,
 }
 
 /// The master over slaves `S` (see the module docs for its parts and phases).
@@ -146,6 +148,27 @@ pub struct Master<S: CoSimSlave> {
     schedule: Schedule,
     grid: Grid,
     output_derivatives: bool,
+    opts: MasterOptions,
+    /// Explicit coupling on the fixed grid: the plain advance / accept path.
+    fast: bool,
+    scales: Scales,
+    /// The plan's values at the start of the step (rollback), when the scheme rolls back.
+    snapshot: Option<PlanSnapshot>,
+    iteration: Option<Iteration>,
+    jacobian: Option<InterfaceJacobian>,
+    clock: Option<Clock>,
+    energy: Energy,
+    /// Per connection: the end value the inputs are interpolated through (`Source::Guess`) and
+    /// an offset added to the input (Jacobian scheme's solution, NEPCE correction).
+    guess: Vec<f64>,
+    shift: Vec<f64>,
+    shifting: bool,
+    source: Source,
+    /// Per connection: whether its destination is sent input polynomials (else it holds the
+    /// exchanged value).
+    dst_sends: Vec<bool>,
+    stats: Stats,
+    calls_at_start: (u64, u64),
 }
 
 impl<S: CoSimSlave> Master<S> {
@@ -160,14 +183,18 @@ impl<S: CoSimSlave> Master<S> {
         opts: MasterOptions,
     ) -> Result<Self> {
         let topo = Topology::new(&slaves, links, &opts)?;
+        options::check(&slaves, &opts, &topo.ports)?;
         let recorded = topo.recorded(&slaves, records)?;
         let plan = ExchangePlan::new(&slaves, &topo, &recorded, opts.sweeps);
         let (gs, p) = (opts.algorithm == Algorithm::GaussSeidel, opts.extrapolation);
         let sweeping = !plan.by_dependencies();
+        let fast = opts.coupling == Coupling::Explicit && opts.adaptive.is_none();
         // Values are compared with what an FMU holds only where they can differ from what the
-        // exchange has just set: a sweeps exchange, or a Gauss–Seidel hold of new values.
+        // exchange has just set: a sweeps exchange, a Gauss–Seidel hold of new values, and every
+        // input of a scheme that sends values of its own (iterates, offsets).
+        let own_values = !fast || opts.nepce;
         let check_values: Vec<bool> = (topo.ports.iter())
-            .map(|port| sweeping || (gs && p == 0 && port.has_interp))
+            .map(|port| own_values || sweeping || (gs && p == 0 && port.has_interp))
             .collect();
         let read_after_step = (topo.ports.iter())
             .map(|port| gs && !port.out_vrs.is_empty() && (port.feeds_later || sweeping))
@@ -176,14 +203,24 @@ impl<S: CoSimSlave> Master<S> {
             true => topo.order.clone(),
             false => (0..slaves.len()).collect(),
         };
-        let keep = check_values.contains(&true);
-        let history = History::new(&slaves, &topo, p, opts.output_derivatives, keep);
-        let inputs = Inputs::new(&topo.ports, topo.conns.len(), p, check_values);
-        let recorder = Recorder::new(&recorded, &plan, slaves.len(), grid.n + 1);
-        let schedule = Schedule::new(&grid, &opts.restart_times);
+        let n_conns = topo.conns.len();
+        let scales = Scales::new(n_conns, &opts.iteration.atol, &opts.iteration.nominal)?;
+        let history = History::new(&slaves, &topo, p, opts.output_derivatives);
+        let inputs = Inputs::new(&topo.ports, n_conns, p, check_values);
+        let dst_sends = (topo.conns.iter()).map(|c| inputs.sends(c.dst)).collect();
+        let schedule = Schedule::new(&grid, &opts.restart_times, !fast);
+        let clock = opts
+            .adaptive
+            .map(|a| Clock::new(&grid, &opts.restart_times, a, p));
+        let rows = clock.as_ref().map_or(grid.n + 1, |c| c.expected_rows());
+        let recorder = Recorder::new(&recorded, &plan, slaves.len(), rows);
+        let iteration = Iteration::new(&topo, &opts);
+        let jacobian = (opts.coupling == Coupling::Jacobian).then(|| InterfaceJacobian::new(&topo));
+        let snapshot = (!fast).then(|| plan.snapshot());
+        let energy = Energy::new(&opts.power_bonds, opts.nepce);
+        let calls_at_start = total_calls(&slaves);
         Ok(Master {
             slaves,
-            topo,
             step_order,
             read_after_step,
             plan,
@@ -193,6 +230,22 @@ impl<S: CoSimSlave> Master<S> {
             schedule,
             grid,
             output_derivatives: opts.output_derivatives,
+            fast,
+            scales,
+            snapshot,
+            iteration,
+            jacobian,
+            clock,
+            energy,
+            guess: vec![0.0; n_conns],
+            shift: vec![0.0; n_conns],
+            shifting: opts.coupling == Coupling::Jacobian || opts.nepce,
+            source: Source::Predicted,
+            dst_sends,
+            stats: Stats::default(),
+            calls_at_start,
+            topo,
+            opts,
         })
     }
 
@@ -203,33 +256,77 @@ impl<S: CoSimSlave> Master<S> {
     pub fn slaves_mut(&mut self) -> &mut [S] {
         &mut self.slaves
     }
-    /// The output grid.
+    /// The output grid (adaptive runs: its start, end and first step).
     pub fn grid(&self) -> &Grid {
         &self.grid
     }
-    /// Recorded values: row i (grid.t(i)) holds one value per record.
+    /// Recorded values: row i (time `times()[i]`; the grid's points for a fixed step, every
+    /// accepted point of an adaptive run) holds one value per record.
     pub fn rows(&self) -> &[f64] {
         self.recorder.rows()
+    }
+    /// The times of the recorded rows.
+    pub fn times(&self) -> &[f64] {
+        self.recorder.times()
     }
     /// Number of recorded columns.
     pub fn n_cols(&self) -> usize {
         self.recorder.n_cols()
     }
-    /// Number of macro steps (communication intervals) in a full run.
+    /// Number of macro steps (communication intervals) in a full run (adaptive: taken so far).
     pub fn n_steps(&self) -> usize {
-        self.schedule.n_steps()
+        match &self.clock {
+            None => self.schedule.n_steps(),
+            Some(_) => self.stats.steps,
+        }
     }
-    /// The communication points: the grid plus a point just after each restart time.
+    /// The fixed-step communication points: the grid plus points at each restart time.
     pub fn communication_points(&self) -> &[f64] {
         self.schedule.points()
     }
     /// True when the run has reached the end of the grid.
     pub fn done(&self) -> bool {
-        self.schedule.done()
+        match &self.clock {
+            None => self.schedule.done(),
+            Some(c) => c.done(),
+        }
     }
     /// True when the exchange follows the outputs' dependencies (no feedthrough loop).
     pub fn has_exchange_plan(&self) -> bool {
         self.plan.by_dependencies()
+    }
+    /// The options the master runs with.
+    pub fn options(&self) -> &MasterOptions {
+        &self.opts
+    }
+    /// `source.var -> destination.var` of each connection.
+    pub fn connection_names(&self) -> &[String] {
+        &self.topo.names
+    }
+    /// Statistics of the run so far (FMI calls counted by the slaves since the master was made;
+    /// the estimate relative to each connection's scale now).
+    pub fn stats(&self) -> Stats {
+        let (calls, steps) = total_calls(&self.slaves);
+        let mut s = match self.fast {
+            true => self.schedule.stats(),
+            false => self.stats,
+        };
+        s.fmi_calls = calls - self.calls_at_start.0;
+        s.fmi_steps = steps - self.calls_at_start.1;
+        s.estimate = self.scales.relative_defect();
+        s
+    }
+
+    /// Per connection: the largest local error estimate of an accepted step (in the
+    /// connection's units; see [`Stats::estimate`]).
+    pub fn defects(&self) -> Vec<f64> {
+        (0..self.topo.conns.len())
+            .map(|ci| self.scales.defect(ci))
+            .collect()
+    }
+    /// The energy balance of each power bond so far.
+    pub fn energy(&self) -> &[BondEnergy] {
+        self.energy.report()
     }
 
     /// Initial exchange at t0 and the first recorded row. Called by [`Master::step`] if needed.
@@ -238,7 +335,23 @@ impl<S: CoSimSlave> Master<S> {
             return Ok(());
         }
         self.plan.run(&mut self.slaves, true)?;
-        self.commit(self.schedule.t0(), false, Some(0))
+        let t0 = self.schedule.t0();
+        let (plan, history, scales) = (&mut self.plan, &mut self.history, &mut self.scales);
+        let track = |ci, _, yn| scales.accept(ci, yn, 0.0);
+        commit(
+            plan,
+            history,
+            &mut self.recorder,
+            &mut self.slaves,
+            t0,
+            false,
+            Some(0),
+            track,
+        )?;
+        if self.output_derivatives {
+            self.history.fetch_output_derivatives(&mut self.slaves)?;
+        }
+        Ok(())
     }
 
     /// One macro step; returns false when the run is complete.
@@ -246,16 +359,24 @@ impl<S: CoSimSlave> Master<S> {
         if self.history.is_empty() {
             self.start()?;
         }
+        if !self.fast {
+            return self.step_rolling();
+        }
         let Some(iv) = self.schedule.interval() else {
             return Ok(false);
         };
+        if self.opts.nepce {
+            self.nepce_offsets(&iv);
+        }
         self.advance(&iv)?;
         self.schedule.advance();
-        self.commit(iv.tn, iv.restart, iv.row)?;
+        self.accept(&iv, 1)?;
         Ok(!self.schedule.at_end())
     }
 
-    /// Runs to the end of the grid.
+    /// Runs to the end of the grid. (Never inlined: `*Master*run*` is the symbol that callgrind
+    /// measurements of the stepping loop collect.)
+    #[inline(never)]
     pub fn run(&mut self) -> Result<()> {
         while self.step()? {}
         Ok(())
@@ -266,20 +387,28 @@ impl<S: CoSimSlave> Master<S> {
         self.slaves
     }
 
-    /// The input polynomials of component `c` for the step `iv`, from the history: extrapolated,
-    /// or (Gauss–Seidel, a source that steps first, not across a restart) interpolated through
-    /// the source's new value, which is read after that source's step.
+    /// The input polynomials of component `c` for the step `iv`: from the history (extrapolated,
+    /// or, Gauss–Seidel, a source that steps first, not across a restart: interpolated through
+    /// the source's new value, read after that source's step), or interpolated through the
+    /// iterate of the end values; plus the offsets of the Jacobian scheme or NEPCE.
     #[inline]
     fn predict(&mut self, c: usize, iv: &Interval) {
         let port = &self.topo.ports[c];
         let interp = port.has_interp && !iv.restart;
+        let guess = self.source == Source::Guess && !iv.restart;
         for &ci in &port.in_conn {
-            self.inputs.poly[ci] = if interp && self.topo.conns[ci].interp {
+            let mut poly = if interp && self.topo.conns[ci].interp {
                 self.history
                     .interpolation(ci, self.plan.source_value(ci), iv.tn)
+            } else if guess {
+                self.history.interpolation(ci, self.guess[ci], iv.tn)
             } else {
                 self.history.extrapolation(ci)
             };
+            if self.shifting {
+                poly.u0 += self.shift[ci];
+            }
+            self.inputs.poly[ci] = poly;
         }
     }
 
@@ -293,8 +422,7 @@ impl<S: CoSimSlave> Master<S> {
         self.plan.run(&mut self.slaves, false)
     }
 
-    /// Predicts and sends component `c`'s inputs and steps it over `iv` (an iterative scheme
-    /// would send input polynomials of its own in place of the prediction).
+    /// Predicts and sends component `c`'s inputs and steps it over `iv`.
     #[inline]
     fn step_component(&mut self, c: usize, iv: &Interval) -> Result<()> {
         if self.inputs.sends(c) {
@@ -311,22 +439,158 @@ impl<S: CoSimSlave> Master<S> {
         Ok(())
     }
 
-    /// The accept phase at point `t` (after its exchange): the row, the history, the output
-    /// derivatives.
+    /// The polynomial connection `ci` delivered over the step just taken (a component that was
+    /// sent nothing holds the value the exchange at the start of the step set).
     #[inline]
-    fn commit(&mut self, t: f64, restart: bool, row: Option<usize>) -> Result<()> {
-        if let Some(row) = row {
-            self.recorder
-                .record(row, &mut self.slaves, &mut self.plan)?;
+    fn sent(&self, ci: usize) -> InputPoly {
+        sent(&self.inputs, &self.topo, &self.history, ci)
+    }
+
+    /// The local error estimate of connection `ci` for the step `iv` just taken (see
+    /// [`History::defect`]; an explicit step is measured at its ends only).
+    #[inline]
+    fn defect(&self, ci: usize, iv: &Interval) -> f64 {
+        let implicit = matches!(self.opts.coupling, Coupling::Iterative | Coupling::IqnIls);
+        let yn = self.plan.source_value(ci);
+        let interior = implicit && !iv.restart;
+        self.history.defect(ci, &self.sent(ci), yn, iv.tn, interior)
+    }
+
+    /// The largest local error estimate of the step `iv` relative to its connection's
+    /// tolerance `tol` (the adaptive step's ε).
+    fn estimate(&self, iv: &Interval, tol: f64) -> f64 {
+        let mut eps = 0.0f64;
+        for ci in 0..self.topo.conns.len() {
+            let e = self.defect(ci, iv);
+            if e > 0.0 {
+                let yn = self.plan.source_value(ci);
+                eps = eps.max(e / self.scales.threshold(ci, tol, yn));
+            }
         }
-        let plan = &self.plan;
-        self.history.push(t, restart, |ci| plan.source_value(ci));
+        eps
+    }
+
+    /// Accepts the step `iv` (after its exchange) that took `iters` evaluations: statistics,
+    /// energy, then the row and the history with, in the same pass, each connection's scale
+    /// and largest local error estimate.
+    #[inline]
+    fn accept(&mut self, iv: &Interval, iters: usize) -> Result<()> {
+        let h = iv.tn - iv.t;
+        if !self.fast {
+            self.stats.accept(h, iters, iv.restart);
+        }
+        if !self.energy.is_empty() {
+            let (plan, history, inputs, topo) =
+                (&self.plan, &self.history, &self.inputs, &self.topo);
+            let (sent, before, after) = (
+                |ci| sent(inputs, topo, history, ci),
+                |ci| history.newest(ci),
+                |ci| plan.source_value(ci),
+            );
+            self.energy.account(h, sent, before, after);
+        }
+        let implicit = matches!(self.opts.coupling, Coupling::Iterative | Coupling::IqnIls);
+        if implicit && !iv.restart {
+            for ci in 0..self.topo.conns.len() {
+                let e = self.defect(ci, iv);
+                self.scales.accept(ci, 0.0, e);
+            }
+        }
+        // Explicit: the defect at the ends of the step (see `History::defect`).
+        let explicit = !implicit && !iv.restart;
+        let (scales, polys, sends) = (&mut self.scales, &self.inputs.poly, &self.dst_sends);
+        let track = |ci: usize, y0: f64, yn: f64| {
+            let e = match (explicit, sends[ci]) {
+                (false, _) => 0.0,
+                (true, false) => (yn - y0).abs(),
+                (true, true) => {
+                    let s = &polys[ci];
+                    (s.value(h) - yn).abs().max((s.u0 - y0).abs())
+                }
+            };
+            scales.accept(ci, yn, e);
+        };
+        let (plan, history, recorder, slaves) = (
+            &mut self.plan,
+            &mut self.history,
+            &mut self.recorder,
+            &mut self.slaves,
+        );
+        commit(
+            plan, history, recorder, slaves, iv.tn, iv.restart, iv.row, track,
+        )?;
         if self.output_derivatives {
             self.history.fetch_output_derivatives(&mut self.slaves)?;
         }
         Ok(())
     }
+
+    /// Saves every slave's state and the plan's values (the start of a step that may be redone).
+    fn save(&mut self) -> Result<()> {
+        for s in self.slaves.iter_mut() {
+            s.save_state()?;
+        }
+        if let Some(snap) = self.snapshot.as_mut() {
+            self.plan.save_to(snap);
+        }
+        Ok(())
+    }
+
+    /// Restores what [`Master::save`] saved.
+    fn restore(&mut self) -> Result<()> {
+        for s in self.slaves.iter_mut() {
+            s.restore_state()?;
+        }
+        if let Some(snap) = self.snapshot.as_ref() {
+            self.plan.restore_from(snap);
+        }
+        Ok(())
+    }
+}
+
+/// The polynomial connection `ci` delivered over the step just taken (a component that was
+/// sent nothing holds the value the exchange at the start of the step set).
+#[inline]
+fn sent(inputs: &Inputs, topo: &Topology, history: &History, ci: usize) -> InputPoly {
+    match inputs.sends(topo.conns[ci].dst) {
+        true => inputs.poly[ci],
+        false => InputPoly {
+            u0: history.newest(ci),
+            ..Default::default()
+        },
+    }
+}
+
+/// The row at `t` (if on the output grid) and the history's new point (`track` as in
+/// [`History::push`]).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn commit<S: CoSimSlave>(
+    plan: &mut ExchangePlan,
+    history: &mut History,
+    recorder: &mut Recorder,
+    slaves: &mut [S],
+    t: f64,
+    restart: bool,
+    row: Option<usize>,
+    track: impl FnMut(usize, f64, f64),
+) -> Result<()> {
+    if let Some(row) = row {
+        recorder.record(row, t, slaves, plan)?;
+    }
+    history.push(t, restart, plan.source_places(), track);
+    Ok(())
+}
+
+/// Σ of the slaves' (FMI calls, fmi2DoStep calls).
+fn total_calls<S: CoSimSlave>(slaves: &[S]) -> (u64, u64) {
+    slaves.iter().fold((0, 0), |(a, b), s| {
+        let (c, d) = s.call_counts();
+        (a + c, b + d)
+    })
 }
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_coupling;

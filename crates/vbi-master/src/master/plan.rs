@@ -48,6 +48,13 @@ struct Draft {
     slots: Vec<usize>,
 }
 
+/// A copy of the plan's values, to restore them with the slaves' states (rollback).
+#[derive(Clone, Debug)]
+pub(super) struct PlanSnapshot {
+    buf: Vec<f64>,
+    fresh: Vec<bool>,
+}
+
 /// The compiled exchange (see the module docs).
 #[derive(Clone, Debug)]
 pub(super) struct ExchangePlan {
@@ -196,6 +203,26 @@ impl ExchangePlan {
             .collect();
     }
 
+    /// A snapshot of the values (allocated once; see [`ExchangePlan::save_to`]).
+    pub fn snapshot(&self) -> PlanSnapshot {
+        PlanSnapshot {
+            buf: self.buf.clone(),
+            fresh: self.fresh.clone(),
+        }
+    }
+
+    /// Copies the values into `s` (no allocation).
+    pub fn save_to(&self, s: &mut PlanSnapshot) {
+        s.buf.copy_from_slice(&self.buf);
+        s.fresh.copy_from_slice(&self.fresh);
+    }
+
+    /// Restores the values of `s`.
+    pub fn restore_from(&mut self, s: &PlanSnapshot) {
+        self.buf.copy_from_slice(&s.buf);
+        self.fresh.copy_from_slice(&s.fresh);
+    }
+
     /// True when the calls follow the outputs' dependencies (no feedthrough loop).
     pub fn by_dependencies(&self) -> bool {
         self.by_dependencies
@@ -249,6 +276,13 @@ impl ExchangePlan {
     #[inline]
     pub fn source_value(&self, ci: usize) -> f64 {
         self.buf[self.conn_at[ci]]
+    }
+
+    /// The buffer and each connection's place in it (`source_value(ci)` is
+    /// `values[places[ci]]`).
+    #[inline]
+    pub fn source_places(&self) -> (&[f64], &[usize]) {
+        (&self.buf, &self.conn_at)
     }
 
     /// The value input slot `slot` of component `c` was last given.

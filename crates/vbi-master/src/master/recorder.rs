@@ -16,6 +16,8 @@ pub(super) struct Recorder {
     /// The place of each column in the exchange plan.
     places: Vec<usize>,
     rows: Vec<f64>,
+    /// The time of each row.
+    times: Vec<f64>,
     /// Rows written so far (the highest written row + 1).
     done: usize,
 }
@@ -41,19 +43,26 @@ impl Recorder {
             n_cols: recorded.len(),
             places,
             rows: vec![0.0; n_rows * recorded.len()],
+            times: vec![0.0; n_rows],
             done: 0,
         }
     }
 
-    /// Records row `row` (just after the exchange at its point).
+    /// Records row `row` at time `t` (just after the exchange at its point). Rows beyond those
+    /// preallocated (an adaptive run that took more steps than foreseen) grow the buffers.
     #[inline]
     pub fn record<S: CoSimSlave>(
         &mut self,
         row: usize,
+        t: f64,
         slaves: &mut [S],
         plan: &mut ExchangePlan,
     ) -> Result<()> {
         plan.read_recorded(slaves)?;
+        if row >= self.times.len() {
+            self.grow(row + 1);
+        }
+        self.times[row] = t;
         let vals = plan.values();
         let dst = &mut self.rows[row * self.n_cols..(row + 1) * self.n_cols];
         for (d, &p) in dst.iter_mut().zip(&self.places) {
@@ -61,6 +70,18 @@ impl Recorder {
         }
         self.done = self.done.max(row + 1);
         Ok(())
+    }
+
+    #[cold]
+    fn grow(&mut self, n: usize) {
+        let n = n.max(2 * self.times.len());
+        self.times.resize(n, 0.0);
+        self.rows.resize(n * self.n_cols, 0.0);
+    }
+
+    /// The times of the rows recorded so far.
+    pub fn times(&self) -> &[f64] {
+        &self.times[..self.done]
     }
 
     /// The rows recorded so far, `n_cols` values each.

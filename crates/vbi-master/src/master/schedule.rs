@@ -25,16 +25,21 @@ pub(super) struct Schedule {
 impl Schedule {
     /// The points of `grid` with the restart times inside it (each moved 1e-9 relative past the
     /// event; one within snapping distance of a grid point makes that point a restart point).
-    pub fn new(grid: &Grid, restart_times: &[f64]) -> Self {
-        let mut restarts: Vec<f64> = restart_times
-            .iter()
-            .copied()
-            .filter(|t| t.is_finite())
-            .map(|t| t + 1e-9 * (1.0 + t.abs()))
-            .filter(|&t| t > grid.t0 && t < grid.t_end())
-            .collect();
-        restarts.sort_by(f64::total_cmp);
-        let cap = grid.n + 1 + restarts.len();
+    /// With `split`, a point just before each event is added as well, so that no step but the
+    /// one across the event (a few ns) contains it: what iterated schemes need, whose inputs are
+    /// interpolated over the whole step.
+    pub fn new(grid: &Grid, restart_times: &[f64], split: bool) -> Self {
+        let mut extra: Vec<(f64, bool)> = Vec::new();
+        for &t in restart_times.iter().filter(|t| t.is_finite()) {
+            let d = 1e-9 * (1.0 + t.abs());
+            extra.push((t + d, true));
+            if split {
+                extra.push((t - d, false));
+            }
+        }
+        extra.retain(|&(t, _)| t > grid.t0 && t < grid.t_end());
+        extra.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let cap = grid.n + 1 + extra.len();
         let mut s = Schedule {
             points: Vec::with_capacity(cap),
             row: Vec::with_capacity(cap),
@@ -45,13 +50,13 @@ impl Schedule {
         for i in 0..=grid.n {
             let t = grid.t(i);
             let eps = 0.5e-9 * (1.0 + t.abs());
-            while ri < restarts.len() && restarts[ri] < t - eps {
-                s.push(restarts[ri], usize::MAX, true);
+            while ri < extra.len() && extra[ri].0 < t - eps {
+                s.push(extra[ri].0, usize::MAX, extra[ri].1);
                 ri += 1;
             }
             let mut restart = false;
-            while ri < restarts.len() && restarts[ri] <= t + eps {
-                restart = true; // the grid point itself lies just after the event
+            while ri < extra.len() && extra[ri].0 <= t + eps {
+                restart |= extra[ri].1; // the grid point itself lies just after the event
                 ri += 1;
             }
             s.push(t, i, restart);
@@ -102,6 +107,26 @@ impl Schedule {
     /// Number of macro steps of a full run.
     pub fn n_steps(&self) -> usize {
         self.points.len() - 1
+    }
+
+    /// Statistics of the steps taken so far (explicit coupling: one evaluation per step; the
+    /// step range leaves out the steps across restart times).
+    pub fn stats(&self) -> super::Stats {
+        let mut s = super::Stats {
+            steps: self.next,
+            iterations: self.next,
+            evaluations: self.next,
+            max_iterations: self.next.min(1),
+            ..Default::default()
+        };
+        for k in 0..self.next {
+            if !self.restart[k + 1] {
+                let h = self.points[k + 1] - self.points[k];
+                s.h_min = if s.h_max == 0.0 { h } else { s.h_min.min(h) };
+                s.h_max = s.h_max.max(h);
+            }
+        }
+        s
     }
 
     /// The communication points.

@@ -33,6 +33,49 @@ pub trait CoSimSlave {
     fn output_dependencies(&self, _vr: u32) -> Option<Vec<u32>> {
         None
     }
+    /// `canHandleVariableCommunicationStepSize`.
+    fn can_vary_step(&self) -> bool {
+        true
+    }
+    /// `canGetAndSetFMUstate`: [`CoSimSlave::save_state`] and [`CoSimSlave::restore_state`]
+    /// work (iterative coupling and rejected adaptive steps need them).
+    fn can_save_state(&self) -> bool {
+        false
+    }
+    /// Saves the complete state (fmi2GetFMUstate) into the slave's one rollback slot.
+    fn save_state(&mut self) -> Result<()> {
+        Err(unsupported(self.name(), "fmi2GetFMUstate"))
+    }
+    /// Restores the state of the last [`CoSimSlave::save_state`] (fmi2SetFMUstate).
+    fn restore_state(&mut self) -> Result<()> {
+        Err(unsupported(self.name(), "fmi2SetFMUstate"))
+    }
+    /// `providesDirectionalDerivative`.
+    fn provides_directional_derivative(&self) -> bool {
+        false
+    }
+    /// fmi2GetDirectionalDerivative: `dv_unknown = J dv_known` with J = ∂unknowns/∂knowns. After
+    /// a step this is the step response: how the outputs at its end change with each input's
+    /// value held over the step (the convention of this project's FMUs).
+    fn directional_derivative(
+        &mut self,
+        _unknowns: &[u32],
+        _knowns: &[u32],
+        _dv_known: &[f64],
+        _dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        Err(unsupported(self.name(), "fmi2GetDirectionalDerivative"))
+    }
+    /// FMI calls made so far and the fmi2DoStep calls among them (for run statistics; 0 when
+    /// the slave does not count).
+    fn call_counts(&self) -> (u64, u64) {
+        (0, 0)
+    }
+}
+
+#[cold]
+fn unsupported(name: &str, call: &str) -> Error {
+    Error::Fmi(format!("`{name}` does not provide {call}"))
 }
 
 impl CoSimSlave for Instance {
@@ -93,6 +136,33 @@ impl CoSimSlave for Instance {
             .cloned()
             .flatten()
     }
+    fn can_vary_step(&self) -> bool {
+        (self.description().co_simulation).can_handle_variable_communication_step_size
+    }
+    fn can_save_state(&self) -> bool {
+        self.description().co_simulation.can_get_and_set_fmu_state
+    }
+    fn save_state(&mut self) -> Result<()> {
+        self.save_rollback()
+    }
+    fn restore_state(&mut self) -> Result<()> {
+        self.restore_rollback()
+    }
+    fn provides_directional_derivative(&self) -> bool {
+        (self.description().co_simulation).provides_directional_derivative
+    }
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        self.get_directional_derivative(unknowns, knowns, dv_known, dv_unknown)
+    }
+    fn call_counts(&self) -> (u64, u64) {
+        Instance::call_counts(self)
+    }
 }
 
 impl<T: CoSimSlave + ?Sized> CoSimSlave for Box<T> {
@@ -135,5 +205,32 @@ impl<T: CoSimSlave + ?Sized> CoSimSlave for Box<T> {
     }
     fn output_dependencies(&self, vr: u32) -> Option<Vec<u32>> {
         (**self).output_dependencies(vr)
+    }
+    fn can_vary_step(&self) -> bool {
+        (**self).can_vary_step()
+    }
+    fn can_save_state(&self) -> bool {
+        (**self).can_save_state()
+    }
+    fn save_state(&mut self) -> Result<()> {
+        (**self).save_state()
+    }
+    fn restore_state(&mut self) -> Result<()> {
+        (**self).restore_state()
+    }
+    fn provides_directional_derivative(&self) -> bool {
+        (**self).provides_directional_derivative()
+    }
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        (**self).directional_derivative(unknowns, knowns, dv_known, dv_unknown)
+    }
+    fn call_counts(&self) -> (u64, u64) {
+        (**self).call_counts()
     }
 }

@@ -302,6 +302,7 @@ fn configurations() -> Vec<MasterOptions> {
                     order,
                     sweeps,
                     restart_times: vec![0.333],
+                    ..Default::default()
                 });
             }
         }
@@ -376,7 +377,7 @@ fn comparing_every_input_value_changes_no_call_and_no_bit() {
                 p,
                 vec![true; n],
             );
-            checked.history = History::new(&checked.slaves, &checked.topo, p, od, true);
+            checked.history = History::new(&checked.slaves, &checked.topo, p, od);
             fast.run().unwrap();
             checked.run().unwrap();
             assert_eq!(
@@ -414,7 +415,7 @@ fn a_step_computed_again_from_restored_states_gives_the_same_bits() {
             }
             m.advance(&iv).unwrap();
             m.schedule.advance();
-            m.commit(iv.tn, iv.restart, iv.row).unwrap();
+            m.accept(&iv, 1).unwrap();
             k += 1;
         }
         assert!(m.done() && k == plain.n_steps(), "{what}");

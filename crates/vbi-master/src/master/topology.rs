@@ -28,6 +28,8 @@ pub(super) struct Port {
 pub(super) struct Conn {
     pub src: usize,
     pub src_slot: usize,
+    /// The destination component.
+    pub dst: usize,
     /// Gauss–Seidel: the source steps before the destination, so the destination's input is
     /// interpolated through the source's new value.
     pub interp: bool,
@@ -47,6 +49,8 @@ pub(super) struct Topology {
     pub conns: Vec<Conn>,
     /// Gauss–Seidel stepping order and evaluation order of the exchange.
     pub order: Vec<usize>,
+    /// `source.var -> destination.var` of each connection (for messages).
+    pub names: Vec<String>,
 }
 
 impl Topology {
@@ -62,6 +66,7 @@ impl Topology {
             ports: vec![Port::default(); slaves.len()],
             conns: Vec::with_capacity(links.len()),
             order,
+            names: Vec::with_capacity(links.len()),
         };
         let gs = opts.algorithm == Algorithm::GaussSeidel;
         for l in links {
@@ -121,9 +126,11 @@ impl Topology {
         let src_slot = slot_of(&mut self.ports[s].out_vrs, svr);
         self.ports[d].in_vrs.push(dvr);
         self.ports[d].in_conn.push(self.conns.len());
+        self.names.push(format!("{sname}.{sv} -> {dname}.{dv}"));
         self.conns.push(Conn {
             src: s,
             src_slot,
+            dst: d,
             interp: interp(s, d),
         });
         Ok(())

@@ -1,0 +1,281 @@
+//! Interface-Jacobian coupling (after Kübler & Schiehlen 2000; Sadjina et al. 2017): the slaves'
+//! step-response sensitivities assembled into the linear interface problem of a macro step.
+//!
+//! A predictor step from the explicit extrapolation E (order p) gives each output at t_{k+1}, y⁰.
+//! Each slave then reports, through fmi2GetDirectionalDerivative, J = ∂y(t_{k+1})/∂u: how its
+//! outputs at the end of the step respond to each input's value shifted by a constant over the
+//! step (the convention of this project's FMUs; it includes the direct feedthrough). With the
+//! inputs E + δ the coupling conditions u_ci(t_{k+1}) = y_src(ci)(t_{k+1}) read, to first order,
+//!
+//! ```text
+//! δ_ci − Σ_j J_src[o(ci), j] δ_(input j of src) = y⁰_src(ci) − E_ci(t_{k+1})     for every ci,
+//! ```
+//!
+//! one dense system (I − L J) δ = r⁰ over the connections, solved by LU with partial pivoting. The
+//! slaves are restored and step again from E + δ; for linear slaves that is the coupled solution
+//! of the step. Where a slave is not linear (a contact that opens) the residual that remains is
+//! reduced by Newton iterations with the same matrix, refreshed from the newest step when a
+//! Newton iteration did not reduce the residual tenfold.
+//!
+//! Sensitivities are asked for one input at a time (one fmi2GetDirectionalDerivative call each),
+//! skipping an input whose connection's source responds to none of its own inputs (a zero row in
+//! its Jacobian, e.g. a prescribed position) when that connection's residual is within tolerance:
+//! the column would multiply a shift that is zero to tolerance.
+
+use super::implicit::Attempt;
+use super::topology::Topology;
+use super::{CoSimSlave, Interval, Master, Source};
+use vbi_core::{Error, Result};
+
+#[derive(Clone, Debug)]
+pub(super) struct InterfaceJacobian {
+    n: usize,
+    /// Per component: ∂ exchanged outputs / ∂ connected inputs, column-major (n_out × n_in).
+    j: Vec<Vec<f64>>,
+    seed: Vec<Vec<f64>>,
+    col: Vec<Vec<f64>>,
+    done: Vec<bool>,
+    /// I − L J (row-major), factored in place; row permutation.
+    a: Vec<f64>,
+    piv: Vec<usize>,
+    r: Vec<f64>,
+    small: Vec<bool>,
+}
+
+impl InterfaceJacobian {
+    pub fn new(topo: &Topology) -> Self {
+        let n = topo.conns.len();
+        let per = |f: &dyn Fn(usize, usize) -> usize| -> Vec<Vec<f64>> {
+            (topo.ports.iter())
+                .map(|p| vec![0.0; f(p.out_vrs.len(), p.in_vrs.len())])
+                .collect()
+        };
+        InterfaceJacobian {
+            n,
+            j: per(&|o, i| o * i),
+            seed: per(&|_, i| i),
+            col: per(&|o, _| o),
+            done: vec![false; topo.ports.len()],
+            a: vec![0.0; n * n],
+            piv: vec![0; n],
+            r: vec![0.0; n],
+            small: vec![false; n],
+        }
+    }
+
+    /// True when output slot `o` of component `c` responds to none of the inputs asked for.
+    fn row_zero(&self, topo: &Topology, c: usize, o: usize) -> bool {
+        let n_out = topo.ports[c].out_vrs.len();
+        (0..topo.ports[c].in_vrs.len()).all(|i| self.j[c][i * n_out + o] == 0.0)
+    }
+
+    /// The next component to differentiate: in stepping order, one whose inputs' sources are all
+    /// known, else the first left.
+    fn next(&self, topo: &Topology) -> Option<usize> {
+        let left = || topo.order.iter().copied().filter(|&c| !self.done[c]);
+        let ready =
+            |c: usize| (topo.ports[c].in_conn.iter()).all(|&ci| self.done[topo.conns[ci].src]);
+        left().find(|&c| ready(c)).or_else(|| left().next())
+    }
+
+    /// Asks every coupled slave for its step-response sensitivities (see the module docs);
+    /// returns the number of directional derivatives asked for.
+    pub fn evaluate<S: CoSimSlave>(&mut self, slaves: &mut [S], topo: &Topology) -> Result<usize> {
+        self.done.fill(false);
+        let mut asked = 0;
+        while let Some(c) = self.next(topo) {
+            let port = &topo.ports[c];
+            let n_out = port.out_vrs.len();
+            for i in 0..port.in_vrs.len() {
+                let cn = topo.conns[port.in_conn[i]];
+                let skip = self.small[port.in_conn[i]]
+                    && self.done[cn.src]
+                    && self.row_zero(topo, cn.src, cn.src_slot);
+                let col = &mut self.j[c][i * n_out..(i + 1) * n_out];
+                if skip || n_out == 0 {
+                    col.fill(0.0);
+                    continue;
+                }
+                self.seed[c].fill(0.0);
+                self.seed[c][i] = 1.0;
+                let s = &mut slaves[c];
+                s.directional_derivative(
+                    &port.out_vrs,
+                    &port.in_vrs,
+                    &self.seed[c],
+                    &mut self.col[c],
+                )?;
+                col.copy_from_slice(&self.col[c]);
+                asked += 1;
+            }
+            self.done[c] = true;
+        }
+        Ok(asked)
+    }
+
+    /// Assembles and factors I − L J.
+    pub fn factor(&mut self, topo: &Topology, t: f64) -> Result<()> {
+        let n = self.n;
+        self.a.fill(0.0);
+        for (ci, cn) in topo.conns.iter().enumerate() {
+            self.a[ci * n + ci] = 1.0;
+            let src = &topo.ports[cn.src];
+            let n_out = src.out_vrs.len();
+            for (i, &cj) in src.in_conn.iter().enumerate() {
+                self.a[ci * n + cj] -= self.j[cn.src][i * n_out + cn.src_slot];
+            }
+        }
+        lu(&mut self.a, &mut self.piv, n).map_err(|k| {
+            Error::Solver(format!(
+                "the interface Jacobian is singular at t = {t:.9} s (connection {})",
+                topo.names[k]
+            ))
+        })
+    }
+
+    /// Solves (I − L J) δ = r for the residuals in `self.r`, into `delta`.
+    fn solve(&self, delta: &mut [f64]) {
+        lu_solve(&self.a, &self.piv, self.n, &self.r, delta);
+    }
+}
+
+/// LU with partial pivoting of the n × n row-major `a`, in place; Err(k) at a zero pivot.
+fn lu(a: &mut [f64], piv: &mut [usize], n: usize) -> std::result::Result<(), usize> {
+    for k in 0..n {
+        let p = (k..n)
+            .max_by(|&i, &j| a[i * n + k].abs().total_cmp(&a[j * n + k].abs()))
+            .unwrap_or(k);
+        piv[k] = p;
+        if !(a[p * n + k].abs() > 1e-300 && a[p * n + k].is_finite()) {
+            return Err(k);
+        }
+        if p != k {
+            for j in 0..n {
+                a.swap(k * n + j, p * n + j);
+            }
+        }
+        for i in k + 1..n {
+            let f = a[i * n + k] / a[k * n + k];
+            a[i * n + k] = f;
+            for j in k + 1..n {
+                a[i * n + j] -= f * a[k * n + j];
+            }
+        }
+    }
+    Ok(())
+}
+
+fn lu_solve(a: &[f64], piv: &[usize], n: usize, b: &[f64], x: &mut [f64]) {
+    x.copy_from_slice(b);
+    for k in 0..n {
+        x.swap(k, piv[k]);
+    }
+    for k in 0..n {
+        for i in k + 1..n {
+            x[i] -= a[i * n + k] * x[k];
+        }
+    }
+    for k in (0..n).rev() {
+        for j in k + 1..n {
+            x[k] -= a[k * n + j] * x[j];
+        }
+        x[k] /= a[k * n + k];
+    }
+}
+
+impl<S: CoSimSlave> Master<S> {
+    /// One attempt at the step `iv` by the interface-Jacobian scheme (see the module docs).
+    pub(super) fn jacobian_step(&mut self, iv: &Interval) -> Result<Attempt> {
+        let mut jac = self
+            .jacobian
+            .take()
+            .ok_or_else(|| Error::Msg("jacobian_step: no Jacobian state".into()))?;
+        let r = self.jacobian_with(&mut jac, iv);
+        self.jacobian = Some(jac);
+        r
+    }
+
+    fn jacobian_with(&mut self, jac: &mut InterfaceJacobian, iv: &Interval) -> Result<Attempt> {
+        let max_iter = self.opts.iteration.max_iter;
+        self.source = Source::Predicted;
+        self.shift.fill(0.0);
+        self.advance_reading(iv)?;
+        let mut a = self.interface_residual(jac, iv, 1);
+        let mut refresh = true;
+        while !a.converged && a.iters < max_iter {
+            if refresh {
+                self.stats.derivatives += jac.evaluate(&mut self.slaves, &self.topo)?;
+                jac.factor(&self.topo, iv.t)?;
+            }
+            // (`guess` is the Newton correction's buffer here: this scheme has no iterate.)
+            jac.solve(&mut self.guess);
+            for (s, d) in self.shift.iter_mut().zip(&self.guess) {
+                *s += d;
+            }
+            self.restore()?;
+            self.advance_reading(iv)?;
+            let ratio = a.residual / a.tolerance;
+            a = self.interface_residual(jac, iv, a.iters + 1);
+            // Refresh the matrix when the last Newton iteration did not gain a factor of ten.
+            refresh = a.residual / a.tolerance > 0.1 * ratio;
+        }
+        if a.converged {
+            self.plan.run(&mut self.slaves, false)?;
+        }
+        Ok(a)
+    }
+
+    /// Steps every component in order from its (shifted) predictions and reads its exchanged
+    /// outputs right after its step (before any input is set again).
+    fn advance_reading(&mut self, iv: &Interval) -> Result<()> {
+        for i in 0..self.step_order.len() {
+            let c = self.step_order[i];
+            self.step_component(c, iv)?;
+            if !self.topo.ports[c].out_vrs.is_empty() {
+                self.plan.read_outputs(c, &mut self.slaves[c])?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The coupling residuals r_ci = y_src(t_{k+1}) − u_ci(t_{k+1}) of the step just taken, into
+    /// `jac.r`, and their check against the tolerances.
+    fn interface_residual(
+        &self,
+        jac: &mut InterfaceJacobian,
+        iv: &Interval,
+        iters: usize,
+    ) -> Attempt {
+        let (rtol, h) = (self.opts.iteration.rtol, iv.tn - iv.t);
+        let mut a = Attempt::start(iters);
+        for ci in 0..jac.n {
+            let y = self.plan.source_value(ci);
+            jac.r[ci] = y - self.inputs.poly[ci].value(h);
+            jac.small[ci] = a.check(ci, jac.r[ci], self.scales.threshold(ci, rtol, y));
+        }
+        a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lu_solves_a_pivoting_system() {
+        let n = 3;
+        let a0 = [0.0, 2.0, 1.0, 1.0, 1.0, 1.0, 4.0, -1.0, 3.0];
+        let mut a = a0;
+        let mut piv = [0; 3];
+        lu(&mut a, &mut piv, n).unwrap();
+        let b = [1.0, 2.0, 3.0];
+        let mut x = [0.0; 3];
+        lu_solve(&a, &piv, n, &b, &mut x);
+        for i in 0..n {
+            let ax: f64 = (0..n).map(|j| a0[i * n + j] * x[j]).sum();
+            assert!((ax - b[i]).abs() < 1e-14, "{x:?}");
+        }
+        let mut s = [1.0, 2.0, 2.0, 4.0];
+        assert_eq!(lu(&mut s, &mut [0; 2], 2), Err(1));
+    }
+}

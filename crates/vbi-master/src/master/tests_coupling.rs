@@ -1,0 +1,549 @@
+//! Tests of the coupling schemes that roll back (iterative, IQN-ILS, Jacobian, adaptive) with the
+//! in-process two-mass slaves of [`super::mock`]: the converged schemes against an independent
+//! direct solve of the same implicit step equations and against the monolithic solution, IQN-ILS
+//! iteration counts, bit-identical rollback, refused and non-convergent configurations, energy.
+
+use super::mock::{MockSlave, TwoMass};
+use super::*;
+use vbi_solvers::{dopri5, OdeProblem};
+
+fn links() -> Vec<Link> {
+    let l = |a: usize, av: &str, b: usize, bv: &str| Link {
+        from: (a, av.into()),
+        to: (b, bv.into()),
+    };
+    vec![
+        l(1, "f", 0, "f"),
+        l(0, "x", 1, "x_in"),
+        l(0, "v", 1, "v_in"),
+    ]
+}
+
+fn records() -> Vec<(usize, String)> {
+    vec![
+        (0, "x".to_string()),
+        (1, "x".to_string()),
+        (1, "f".to_string()),
+    ]
+}
+
+fn master(p: &TwoMass, h: f64, t_end: f64, opts: MasterOptions) -> Result<Master<MockSlave>> {
+    let (a, b) = p.slaves(1e-3);
+    Master::new(
+        vec![a, b],
+        &links(),
+        &records(),
+        Grid::new(0.0, t_end, h)?,
+        opts,
+    )
+}
+
+fn opts(coupling: Coupling, algorithm: Algorithm, p: usize, order: Vec<usize>) -> MasterOptions {
+    MasterOptions {
+        coupling,
+        algorithm,
+        extrapolation: p,
+        order,
+        iteration: IterationOptions {
+            rtol: 1e-13,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+/// The polynomial (value, derivatives at t_k) through `past` (newest first, spacing h) and the
+/// end value `u` at t_k + h, of order min(p, past.len()); p = 0 holds `u`.
+fn interp(p: usize, past: &[f64], u: f64, h: f64) -> ([f64; 1], Vec<f64>) {
+    match p.min(past.len()) {
+        0 => ([u], vec![]),
+        1 => ([past[0]], vec![(u - past[0]) / h]),
+        _ => {
+            let (y0, y1) = (past[0], past[1]);
+            (
+                [y0],
+                vec![(u - y1) / (2.0 * h), (u - 2.0 * y0 + y1) / (h * h)],
+            )
+        }
+    }
+}
+
+/// Steps the mock `s` from its saved state over [t, t + h] with the given input polynomials.
+fn step_from(s: &mut MockSlave, t: f64, h: f64, vrs: &[u32], polys: &[([f64; 1], Vec<f64>)]) {
+    s.restore_state().unwrap();
+    let vals: Vec<f64> = polys.iter().map(|p| p.0[0]).collect();
+    s.set_real(vrs, &vals).unwrap();
+    for (vr, p) in vrs.iter().zip(polys) {
+        for (k, d) in p.1.iter().enumerate() {
+            s.set_real_input_derivatives(&[*vr], &[k as i32 + 1], &[*d])
+                .unwrap();
+        }
+    }
+    s.do_step(t, h).unwrap();
+}
+
+/// The coupled step equations with inputs interpolated (order p) through the unknown end values
+/// u = (f, x, v), solved directly each step (the residual is affine in u: 4 evaluations and a
+/// 3 × 3 solve), without the master. Rows: a.x, b.x, b.f at each grid point.
+fn direct(p_ord: usize, h: f64, t_end: f64) -> Vec<[f64; 3]> {
+    let p = TwoMass::default();
+    let (mut a, mut b) = p.slaves(1e-3);
+    let n = (t_end / h).round() as usize;
+    // Accepted interface values (f, x, v), newest first, and the rows.
+    let mut past: Vec<[f64; 3]> = vec![[0.0, p.x1_0, 0.0]];
+    let mut rows = vec![[p.x1_0, 0.0, 0.0]];
+    for k in 0..n {
+        let t = k as f64 * h;
+        a.save_state().unwrap();
+        b.save_state().unwrap();
+        let col = |i: usize| past.iter().map(|u| u[i]).collect::<Vec<f64>>();
+        let residual = |u: [f64; 3], a: &mut MockSlave, b: &mut MockSlave| {
+            step_from(a, t, h, &[0], &[interp(p_ord, &col(0), u[0], h)]);
+            let (px, pv) = (
+                interp(p_ord, &col(1), u[1], h),
+                interp(p_ord, &col(2), u[2], h),
+            );
+            step_from(b, t, h, &[0, 1], &[px, pv]);
+            let mut ya = [0.0; 2];
+            a.get_real(&[1, 2], &mut ya).unwrap();
+            b.set_real(&[0, 1], &ya).unwrap();
+            let mut yb = [0.0; 2];
+            b.get_real(&[2, 3], &mut yb).unwrap();
+            (
+                [yb[0] - u[0], ya[0] - u[1], ya[1] - u[2]],
+                [ya[0], yb[1], yb[0]],
+            )
+        };
+        let (r0, _) = residual([0.0; 3], &mut a, &mut b);
+        let mut m = [[0.0; 3]; 3];
+        for j in 0..3 {
+            let mut e = [0.0; 3];
+            e[j] = 1.0;
+            let (rj, _) = residual(e, &mut a, &mut b);
+            for i in 0..3 {
+                m[i][j] = rj[i] - r0[i];
+            }
+        }
+        let u = solve3(m, [-r0[0], -r0[1], -r0[2]]);
+        let (_, row) = residual(u, &mut a, &mut b);
+        past.insert(0, u);
+        past.truncate(2);
+        rows.push(row);
+    }
+    rows
+}
+
+/// Gaussian elimination with partial pivoting of a 3 × 3 system.
+fn solve3(mut m: [[f64; 3]; 3], mut b: [f64; 3]) -> [f64; 3] {
+    for k in 0..3 {
+        let p = (k..3)
+            .max_by(|&i, &j| m[i][k].abs().total_cmp(&m[j][k].abs()))
+            .unwrap();
+        m.swap(k, p);
+        b.swap(k, p);
+        for i in k + 1..3 {
+            let f = m[i][k] / m[k][k];
+            for j in k..3 {
+                m[i][j] -= f * m[k][j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    let mut x = [0.0; 3];
+    for k in (0..3).rev() {
+        x[k] = (b[k] - (k + 1..3).map(|j| m[k][j] * x[j]).sum::<f64>()) / m[k][k];
+    }
+    x
+}
+
+fn max_rel_diff(rows: &[f64], reference: &[[f64; 3]]) -> f64 {
+    let peak = reference
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = (rows.chunks(3).zip(reference))
+        .flat_map(|(r, q)| (0..3).map(move |i| (r[i] - q[i]).abs()))
+        .fold(0.0, f64::max);
+    diff / peak
+}
+
+#[test]
+fn converged_iterations_reproduce_the_direct_solution_of_the_same_interpolation() {
+    let (h, t_end) = (0.02, 1.0);
+    for p in 0..=2 {
+        let reference = direct(p, h, t_end);
+        for coupling in [Coupling::Iterative, Coupling::IqnIls] {
+            for (alg, order) in [
+                (Algorithm::Jacobi, vec![]),
+                (Algorithm::GaussSeidel, vec![0, 1]),
+                (Algorithm::GaussSeidel, vec![1, 0]),
+            ] {
+                let what = format!("{coupling:?} {alg:?} {order:?} p = {p}");
+                let mut m =
+                    master(&TwoMass::default(), h, t_end, opts(coupling, alg, p, order)).unwrap();
+                m.run().unwrap();
+                let d = max_rel_diff(m.rows(), &reference);
+                assert!(
+                    d < 1e-10,
+                    "{what}: differs from the direct solve by {d:e} of the peak"
+                );
+                assert!(m.stats().max_iterations > 1, "{what}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_jacobian_scheme_at_p_0_is_the_converged_implicit_step() {
+    // p = 0: the extrapolation is the held start value, shifted by the solution: the held end
+    // value, as the iterative scheme interpolates it. A linear step needs one correction.
+    let (h, t_end) = (0.02, 1.0);
+    let reference = direct(0, h, t_end);
+    let o = opts(Coupling::Jacobian, Algorithm::Jacobi, 0, vec![]);
+    let mut m = master(&TwoMass::default(), h, t_end, o).unwrap();
+    m.run().unwrap();
+    let d = max_rel_diff(m.rows(), &reference);
+    assert!(
+        d < 1e-10,
+        "differs from the direct solve by {d:e} of the peak"
+    );
+    let s = m.stats();
+    assert_eq!((s.max_iterations, s.steps), (2, 50), "{s:?}");
+    // Two inputs of b and one of a, each one directional derivative per step.
+    assert_eq!(s.derivatives, 3 * 50, "{s:?}");
+}
+
+/// y = [x1, x2, v1, v2] of the two masses, as the monolithic reference.
+struct Mono(TwoMass);
+
+impl OdeProblem for Mono {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let p = &self.0;
+        let f = p.coupling_force(y[1] - y[0], y[3] - y[2]);
+        dy[0] = y[2];
+        dy[1] = y[3];
+        dy[2] = (-p.k1 * y[0] - p.c1 * y[2] + f) / p.m1;
+        dy[3] = (-f + p.f0 * (p.omega * t).sin()) / p.m2;
+    }
+}
+
+/// Max error of a.x and b.x against the monolithic solution, at the master's recorded times.
+fn error(p: &TwoMass, m: &Master<MockSlave>) -> f64 {
+    let o = dopri5::Options {
+        rtol: 1e-12,
+        atol: 1e-15,
+        ..Default::default()
+    };
+    let times = m.times();
+    let mut e: f64 = 0.0;
+    let mut y = vec![p.x1_0, 0.0, 0.0, 0.0];
+    for (i, w) in times.windows(2).enumerate() {
+        let g = Grid::new(w[0], w[1], w[1] - w[0]).unwrap();
+        let (yn, _) = dopri5::integrate(&Mono(*p), &y, &g, &o, |_, _| {}).unwrap();
+        y = yn;
+        let r = &m.rows()[3 * (i + 1)..3 * (i + 2)];
+        e = e.max((r[0] - y[0]).abs()).max((r[1] - y[1]).abs());
+    }
+    e
+}
+
+#[test]
+fn converged_schemes_have_the_order_of_their_interpolation() {
+    let p = TwoMass::default();
+    for coupling in [Coupling::IqnIls, Coupling::Jacobian] {
+        for ord in 0..=2 {
+            let e: Vec<f64> = [0.04, 0.02, 0.01]
+                .iter()
+                .map(|&h| {
+                    let mut m =
+                        master(&p, h, 2.0, opts(coupling, Algorithm::Jacobi, ord, vec![])).unwrap();
+                    m.run().unwrap();
+                    error(&p, &m)
+                })
+                .collect();
+            for w in e.windows(2) {
+                let q = (w[0] / w[1]).log2();
+                assert!(
+                    (q - (ord as f64 + 1.0)).abs() < 0.3,
+                    "{coupling:?} p = {ord}: {e:?}, order {q}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn iqn_ils_converges_in_interface_size_plus_one_iterations_on_a_linear_problem() {
+    // The interface: Jacobi iterates all 3 connections; Gauss–Seidel a then b only f (b sees a's
+    // new x, v), b then a only x and v. On a linear map the iterate after n + 1 evaluations is
+    // exact (n + 1 quasi-Newton iterations); the evaluation after it confirms convergence.
+    for (alg, order, n) in [
+        (Algorithm::Jacobi, vec![], 3),
+        (Algorithm::GaussSeidel, vec![0, 1], 1),
+        (Algorithm::GaussSeidel, vec![1, 0], 2),
+    ] {
+        for reuse in [0, 8] {
+            let mut o = opts(Coupling::IqnIls, alg, 1, order.clone());
+            o.iteration.reuse = reuse;
+            o.iteration.rtol = if reuse > 0 { 1e-10 } else { 1e-12 };
+            let mut m = master(&TwoMass::default(), 0.02, 1.0, o).unwrap();
+            m.run().unwrap();
+            let s = m.stats();
+            assert!(
+                s.max_iterations <= n + 2,
+                "{alg:?} {order:?} reuse {reuse}: {s:?}"
+            );
+            if reuse > 0 {
+                // The same linear step map every step: the reused iterations mostly solve it at
+                // once (newer columns of single-iteration steps are nearly parallel, so now and
+                // then a step adds one).
+                assert!(s.mean_iterations() < 2.5, "{alg:?} {order:?}: {s:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_rolled_back_step_gives_bit_identical_outputs() {
+    for coupling in [Coupling::Iterative, Coupling::Jacobian] {
+        let mut m = master(
+            &TwoMass::default(),
+            0.01,
+            1.0,
+            opts(coupling, Algorithm::Jacobi, 1, vec![]),
+        )
+        .unwrap();
+        m.start().unwrap();
+        for _ in 0..10 {
+            m.step().unwrap();
+        }
+        let iv = m.schedule.interval().unwrap();
+        let mut outs = Vec::new();
+        for _ in 0..2 {
+            m.save().unwrap();
+            m.advance(&iv).unwrap();
+            let mut y = [0.0; 4];
+            m.slaves[0].get_real(&[1, 2], &mut y[..2]).unwrap();
+            m.slaves[1].get_real(&[2, 3], &mut y[2..]).unwrap();
+            outs.push(y.map(f64::to_bits));
+            m.restore().unwrap();
+        }
+        assert_eq!(outs[0], outs[1], "{coupling:?}");
+        assert!(outs[0].iter().any(|&b| b != 0));
+        assert_eq!(m.slaves[0].time(), iv.t);
+    }
+}
+
+#[test]
+fn a_configuration_that_cannot_converge_is_reported() {
+    // A tolerance below round-off with one or two evaluations per step (more may reach the
+    // fixed point exactly in floating point: a linear map can).
+    for (rtol, max_iter) in [(1e-20, 1), (1e-20, 2)] {
+        for coupling in [Coupling::Iterative, Coupling::IqnIls, Coupling::Jacobian] {
+            let mut o = opts(coupling, Algorithm::Jacobi, 1, vec![]);
+            o.iteration.rtol = rtol;
+            o.iteration.max_iter = max_iter;
+            let mut m = master(&TwoMass::default(), 0.01, 1.0, o).unwrap();
+            let e = m.run().unwrap_err().to_string();
+            let what = format!("{coupling:?} rtol {rtol} max-iter {max_iter}: {e}");
+            assert!(
+                e.contains("did not converge") && e.contains(&format!("in {max_iter} iteration")),
+                "{what}"
+            );
+            assert!(e.contains("connection ") && e.contains(" -> "), "{what}");
+        }
+    }
+    // A stiff coupling on which the plain fixed-point iteration diverges, under Gauss–Seidel
+    // and Jacobi.
+    let stiff = TwoMass {
+        kc: 40000.0,
+        ..Default::default()
+    };
+    for alg in [Algorithm::GaussSeidel, Algorithm::Jacobi] {
+        let mut o = opts(Coupling::Iterative, alg, 1, vec![]);
+        o.iteration.relaxation = Relaxation::Constant(1.0);
+        o.iteration.rtol = 1e-8;
+        let e = master(&stiff, 0.05, 1.0, o.clone())
+            .unwrap()
+            .run()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("did not converge in 50 iteration"),
+            "{alg:?}: {e}"
+        );
+    }
+    // Aitken (Gauss–Seidel: one interface value) and IQN-ILS (either) converge on it.
+    for (coupling, alg) in [
+        (Coupling::Iterative, Algorithm::GaussSeidel),
+        (Coupling::IqnIls, Algorithm::GaussSeidel),
+        (Coupling::IqnIls, Algorithm::Jacobi),
+    ] {
+        let mut o = opts(coupling, alg, 1, vec![]);
+        o.iteration.rtol = 1e-8;
+        let mut m = master(&stiff, 0.05, 1.0, o).unwrap();
+        m.run().unwrap();
+        assert!(
+            m.stats().mean_iterations() < 4.0,
+            "{coupling:?} {alg:?}: {:?}",
+            m.stats()
+        );
+    }
+}
+
+#[test]
+fn schemes_that_need_states_or_derivatives_refuse_slaves_without_them() {
+    let p = TwoMass::default();
+    let grid = Grid::new(0.0, 1.0, 0.01).unwrap();
+    for coupling in [Coupling::Iterative, Coupling::IqnIls, Coupling::Jacobian] {
+        let (a, mut b) = p.slaves(1e-3);
+        b.no_state = true;
+        let o = opts(coupling, Algorithm::Jacobi, 0, vec![]);
+        let e = Master::new(vec![a, b], &links(), &[], grid, o)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("`b` cannot save and restore its state") && e.contains("needs rollback"),
+            "{e}"
+        );
+    }
+    let (mut a, b) = p.slaves(1e-3);
+    a.no_derivatives = true;
+    let o = opts(Coupling::Jacobian, Algorithm::Jacobi, 0, vec![]);
+    let e = Master::new(vec![a, b], &links(), &[], grid, o)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("`a` provides no directional derivatives"), "{e}");
+    let o = opts(Coupling::Jacobian, Algorithm::GaussSeidel, 0, vec![]);
+    let e = build(o).err().unwrap().to_string();
+    assert!(e.contains("gauss-seidel does not apply"), "{e}");
+    let mut o = opts(Coupling::Iterative, Algorithm::Jacobi, 0, vec![]);
+    o.iteration.max_iter = 0;
+    assert!(build(o).err().unwrap().to_string().contains("max-iter"));
+    let mut o = opts(Coupling::Iterative, Algorithm::Jacobi, 0, vec![]);
+    o.iteration.rtol = f64::NAN;
+    assert!(build(o).err().unwrap().to_string().contains("tol"));
+    let mut o = opts(Coupling::Iterative, Algorithm::Jacobi, 0, vec![]);
+    o.iteration.atol = vec![1.0];
+    assert!(build(o)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("one value per connection"));
+}
+
+fn build(o: MasterOptions) -> Result<Master<MockSlave>> {
+    master(&TwoMass::default(), 0.01, 1.0, o)
+}
+
+#[test]
+fn the_newton_iteration_follows_a_contact_that_opens() {
+    // A unilateral coupling with a small preload: the forcing lifts b off a for part of each
+    // period. Jacobian (Newton) and IQN-ILS converge to the same implicit solution at p = 0.
+    let p = TwoMass {
+        unilateral: true,
+        preload: 2.0,
+        f0: 30.0,
+        ..Default::default()
+    };
+    let mut rows = Vec::new();
+    for coupling in [Coupling::IqnIls, Coupling::Jacobian] {
+        let mut m = master(&p, 0.01, 2.0, opts(coupling, Algorithm::Jacobi, 0, vec![])).unwrap();
+        m.run().unwrap();
+        let f: Vec<f64> = m.rows().chunks(3).map(|r| r[2]).collect();
+        assert!(
+            f.iter().filter(|&&v| v == 0.0).count() > 10,
+            "the contact never opened"
+        );
+        rows.push(m.rows().to_vec());
+        assert!(
+            m.stats().max_iterations > 2,
+            "{coupling:?}: {:?}",
+            m.stats()
+        );
+    }
+    let peak = rows[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let d = rows[0]
+        .iter()
+        .zip(&rows[1])
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        d < 1e-9 * peak,
+        "IQN-ILS and Newton differ by {d:e} (peak {peak})"
+    );
+}
+
+#[test]
+fn the_adaptive_step_meets_its_tolerance_and_lands_on_restart_times() {
+    let p = TwoMass::default();
+    for (coupling, ord) in [
+        (Coupling::Explicit, 2),
+        (Coupling::IqnIls, 1),
+        (Coupling::Jacobian, 2),
+    ] {
+        let mut errs = Vec::new();
+        for tol in [1e-4, 1e-6] {
+            let mut o = opts(coupling, Algorithm::Jacobi, ord, vec![]);
+            o.iteration.rtol = 1e-10;
+            // Nominal magnitudes of f, x, v: the tolerance's scale while they start from rest.
+            o.iteration.nominal = vec![10.0, 0.5, 2.0];
+            o.adaptive = Some(AdaptiveOptions::new(tol, 0.01));
+            o.restart_times = vec![0.7371];
+            let mut m = master(&p, 0.01, 2.0, o).unwrap();
+            m.run().unwrap();
+            let s = m.stats();
+            let t = m.times();
+            assert!(
+                (t[t.len() - 1] - 2.0).abs() < 1e-12,
+                "{coupling:?}: ends at {}",
+                t[t.len() - 1]
+            );
+            assert!(
+                t.iter().any(|&x| (x - 0.7371).abs() < 1e-8),
+                "{coupling:?}: no point at the event"
+            );
+            assert!(t.windows(2).all(|w| w[1] > w[0]));
+            assert!(
+                s.h_max > 2.0 * s.h_min,
+                "{coupling:?}: the step never changed: {s:?}"
+            );
+            errs.push((error(&p, &m), s));
+        }
+        // The true error follows the tolerance (peak of x about 0.5).
+        assert!(errs[1].0 < errs[0].0 / 10.0, "{coupling:?}: {errs:?}");
+        assert!(errs[1].1.steps > errs[0].1.steps, "{coupling:?}: {errs:?}");
+    }
+}
+
+#[test]
+fn the_energy_residual_shrinks_with_the_coupling_error_and_nepce_takes_it_back() {
+    let p = TwoMass::default();
+    let bond = vec![PowerBond { effort: 0, flow: 2 }];
+    let residual = |h: f64, coupling: Coupling, ord: usize, nepce: bool| {
+        let mut o = opts(coupling, Algorithm::Jacobi, ord, vec![]);
+        o.power_bonds = bond.clone();
+        o.nepce = nepce;
+        let mut m = master(&p, h, 2.0, o).unwrap();
+        m.run().unwrap();
+        let e = m.energy()[0];
+        assert!(e.transferred > 0.0);
+        (e.residual / e.transferred).abs()
+    };
+    let (r1, r2) = (
+        residual(0.02, Coupling::Explicit, 0, false),
+        residual(0.01, Coupling::Explicit, 0, false),
+    );
+    assert!(r2 < 0.6 * r1, "{r1} -> {r2}");
+    // Converged implicit coupling with linear interpolation conserves it (to the trapezoidal
+    // rule of the energy sums).
+    let ri = residual(0.02, Coupling::IqnIls, 1, false);
+    assert!(ri < 1e-3 * r1, "explicit {r1}, iqn-ils {ri}");
+    let rn = residual(0.02, Coupling::Explicit, 0, true);
+    assert!(rn < 0.2 * r1, "explicit {r1}, with NEPCE {rn}");
+}
