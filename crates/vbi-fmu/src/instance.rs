@@ -23,58 +23,139 @@ pub const VEHICLE_GUID: &str = "{3d9a7b15-6e2c-4f80-b4a7-1c8e2f6d0a93}";
 /// GUID of the MovingForce FMU.
 pub const MOVING_FORCE_GUID: &str = "{a71f5c2e-9d34-4b6a-8e05-7b2c9f1d4e68}";
 
-/// The three models served by the one library.
+/// The number of contacts of a Bridge, 1..=[`crate::bridge::MAX_CONTACTS`] (checked).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Contacts(u8);
+
+impl Contacts {
+    pub const ONE: Contacts = Contacts(1);
+    /// `n` contacts; an error naming `contacts` outside 1..=64.
+    pub fn new(n: usize) -> Result<Contacts> {
+        crate::bridge::check_contacts(n)?;
+        Ok(Contacts(n as u8))
+    }
+    pub fn get(self) -> usize {
+        self.0 as usize
+    }
+}
+
+/// The models served by the one library: the Bridge (with K contacts), the Vehicle, the
+/// MovingForce.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ModelKind {
-    Bridge,
+    Bridge(Contacts),
     Vehicle,
     MovingForce,
 }
 
 impl ModelKind {
+    /// The three FMUs of DESIGN.md §2 (the one-contact Bridge).
     pub const ALL: [ModelKind; 3] = [
-        ModelKind::Bridge,
+        ModelKind::Bridge(Contacts::ONE),
         ModelKind::Vehicle,
         ModelKind::MovingForce,
     ];
+    /// The one-contact Bridge.
+    pub const BRIDGE: ModelKind = ModelKind::Bridge(Contacts::ONE);
 
-    /// modelIdentifier (and modelName, and the .fmu / .so file stem).
+    /// modelIdentifier (and modelName, and the .so file stem): `Bridge` for every K.
     pub fn identifier(self) -> &'static str {
         match self {
-            ModelKind::Bridge => "Bridge",
+            ModelKind::Bridge(_) => "Bridge",
             ModelKind::Vehicle => "Vehicle",
             ModelKind::MovingForce => "MovingForce",
         }
     }
+    /// The .fmu / .xml file stem: the identifier, `Bridge4` for a Bridge of 4 contacts.
+    pub fn file_stem(self) -> String {
+        match self {
+            ModelKind::Bridge(c) if c.get() > 1 => format!("Bridge{}", c.get()),
+            k => k.identifier().to_string(),
+        }
+    }
     pub fn guid(self) -> &'static str {
         match self {
-            ModelKind::Bridge => BRIDGE_GUID,
+            ModelKind::Bridge(c) => bridge_guid(c.get()),
             ModelKind::Vehicle => VEHICLE_GUID,
             ModelKind::MovingForce => MOVING_FORCE_GUID,
         }
     }
     pub fn from_guid(guid: &str) -> Option<ModelKind> {
-        ModelKind::ALL.into_iter().find(|k| k.guid() == guid)
+        if let Some(k) = ModelKind::ALL.into_iter().find(|k| k.guid() == guid) {
+            return Some(k);
+        }
+        let n = guid
+            .strip_prefix(BRIDGE_GUID_PREFIX)?
+            .strip_suffix('}')
+            .filter(|h| h.len() == 4)
+            .and_then(|h| usize::from_str_radix(h, 16).ok())?;
+        let c = Contacts::new(n).ok().filter(|c| c.get() > 1)?;
+        (bridge_guid(c.get()) == guid).then_some(ModelKind::Bridge(c))
     }
     pub fn table(self) -> Table {
         match self {
-            ModelKind::Bridge => Table(crate::bridge::VARIABLES),
+            ModelKind::Bridge(c) => {
+                crate::bridge::table(c.get()).expect("Contacts is a valid contact count")
+            }
             ModelKind::Vehicle => Table(crate::vehicle::VARIABLES),
             ModelKind::MovingForce => Table(crate::moving_force::VARIABLES),
         }
     }
     pub fn new_model(self) -> AnyModel {
         match self {
-            ModelKind::Bridge => AnyModel::Bridge(BridgeFmu::new()),
+            ModelKind::Bridge(c) => AnyModel::Bridge(
+                BridgeFmu::with_contacts(c.get()).expect("Contacts is a valid contact count"),
+            ),
             ModelKind::Vehicle => AnyModel::Vehicle(VehicleFmu::new()),
             ModelKind::MovingForce => AnyModel::MovingForce(MovingForceFmu::new()),
         }
     }
 }
 
+/// The Bridge GUIDs of K > 1 contacts: this prefix, K as four hex digits, `}`.
+const BRIDGE_GUID_PREFIX: &str = "{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e";
+
+/// GUID of the Bridge with `k` contacts (1..=64, clamped): [`BRIDGE_GUID`] for one contact
+/// (today's), `{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e00KK}` (K in hex) for K > 1. Static text: the
+/// library holds no heap memory of its own.
+pub fn bridge_guid(k: usize) -> &'static str {
+    const fn hex(d: usize) -> u8 {
+        b"0123456789abcdef"[d & 15]
+    }
+    /// The GUIDs' bytes, `BRIDGE_GUID_PREFIX` + 4 hex digits + `}` (38 bytes each).
+    const ALL: [[u8; 38]; crate::bridge::MAX_CONTACTS] = {
+        let p = BRIDGE_GUID_PREFIX.as_bytes();
+        let mut all = [[0u8; 38]; crate::bridge::MAX_CONTACTS];
+        let mut k = 0;
+        while k < crate::bridge::MAX_CONTACTS {
+            let mut i = 0;
+            while i < p.len() {
+                all[k][i] = p[i];
+                i += 1;
+            }
+            let n = k + 1;
+            all[k][33] = hex(n >> 12);
+            all[k][34] = hex(n >> 8);
+            all[k][35] = hex(n >> 4);
+            all[k][36] = hex(n);
+            all[k][37] = b'}';
+            k += 1;
+        }
+        all
+    };
+    static GUIDS: [[u8; 38]; crate::bridge::MAX_CONTACTS] = ALL;
+    match k {
+        0 | 1 => BRIDGE_GUID,
+        k => std::str::from_utf8(&GUIDS[k.min(crate::bridge::MAX_CONTACTS) - 1])
+            .unwrap_or(BRIDGE_GUID),
+    }
+}
+
 /// One of the three models. An enum rather than `Box<dyn Model>` so that each FMI call
 /// dispatches once and the model's code inlines into it (the per-call cost is most of a
-/// co-simulation step for these small models).
+/// co-simulation step for these small models). One per instance: the variants' sizes differ
+/// (the Bridge holds its dynamics inline) and that costs nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 pub enum AnyModel {
     Bridge(BridgeFmu),
     Vehicle(VehicleFmu),
@@ -160,6 +241,9 @@ impl Model for AnyModel {
     #[inline]
     fn do_step(&mut self, h: f64) -> Result<()> {
         each!(self, m => m.do_step(h))
+    }
+    fn ready(&self) -> Result<()> {
+        each!(self, m => m.ready())
     }
     fn nonfinite_output(&self) -> Option<(&'static str, f64)> {
         each!(self, m => m.nonfinite_output())
@@ -533,6 +617,7 @@ impl Instance {
     }
 
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
+        self.model.ready()?;
         self.check_outputs_finite()?;
         self.state = State::StepComplete;
         self.event("exited initialization mode");

@@ -4,22 +4,29 @@
 //! sprung-mass vehicle, the moving force, a finite-element beam alternative, their monolithic
 //! coupling (the seed's eq. 6 generalised to N modes) and closed-form references.
 //!
-//! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`];
-//! [`VehicleParams`] and [`VehicleStepper`]; [`MovingForce`] and [`Motion`]; the FE beam
-//! [`FeBeam`] and its eigenmode form [`FeModes`]; the monolithic problems [`CoupledSystem`] and
-//! [`FeCoupledSystem`] (solved by `vbi-solvers`, which knows nothing of bridges); trains of axle
-//! loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force passages
-//! [`ExactPassage`] (peaks of deflection and acceleration for the sweeps).
+//! Principal types: [`ModalBridge`] (with [`BridgeParams`]) and its exact [`ModalStepper`] under
+//! any number of moving contacts ([`ContactPath`]); [`VehicleParams`] and [`VehicleStepper`];
+//! [`MovingForce`] and [`Motion`]; the FE beam [`FeBeam`] and its eigenmode form [`FeModes`];
+//! [`BridgeDynamics`] ([`ModalDynamics`], [`FeDynamics`] as [`AnyDynamics`]), the bridge as a
+//! stepped dynamical system for an FMU; the monolithic problems [`CoupledSystem`] and
+//! [`FeCoupledSystem`] with a list of contacts ([`coupled::Contact`]: moving forces and sprung
+//! masses, contact j at x0 + v t − d_j), solved by `vbi-solvers`, which knows nothing of bridges;
+//! trains of axle loads [`Train`] (with the built-in HSLM-A1…A10) and their exact moving-force
+//! passages [`ExactPassage`] (peaks of deflection and acceleration for the sweeps). Every sub-step
+//! loop is bounded before it starts ([`sdof::bounded_substeps`]).
 
 // Numerical kernels index several arrays in lock-step; range loops read best there.
 #![allow(clippy::needless_range_loop)]
 
 pub mod bridge;
 pub mod closed_form;
+pub mod contact;
 pub mod coupled;
+pub mod dynamics;
 pub mod fe_beam;
 pub mod fe_coupled;
 pub mod fe_modal;
+pub mod modal_step;
 pub mod moving_force;
 pub mod passage;
 pub mod passage_ode;
@@ -27,11 +34,14 @@ pub mod sdof;
 pub mod train;
 pub mod vehicle;
 
-pub use bridge::{BridgeParams, ModalBridge, ModalStepper, PointLoad, MAX_MODES};
+pub use bridge::{BridgeParams, ModalBridge, PointLoad, MAX_MODES};
+pub use contact::ContactPath;
 pub use coupled::{CoupledSystem, LoadModel, Outputs};
+pub use dynamics::{bridge_dynamics, AnyDynamics, BridgeDynamics, FeDynamics, ModalDynamics};
 pub use fe_beam::{FeBeam, FeDamping, FeOptions};
 pub use fe_coupled::FeCoupledSystem;
 pub use fe_modal::{FeModalStepper, FeModes};
+pub use modal_step::ModalStepper;
 pub use moving_force::{Motion, MovingForce};
 pub use passage::{ExactPassage, PassageOptions, PassagePeaks, PassageWork};
 pub use train::{Axle, Train};
