@@ -219,7 +219,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c,
                                    fmi2FMUstate *FMUstate);
 
 /**
- * Not provided (`providesDirectionalDerivative="false"`): fmi2Error with a log message.
+ * `providesDirectionalDerivative="true"`: the step response. After fmi2DoStep(t, h), the
+ * derivatives of the outputs at t + h with respect to each input held shifted by a constant
+ * over that step; before any step, the direct feedthrough.
  */
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,
                                         const fmi2ValueReference *vUnknown_ref,

@@ -4,7 +4,7 @@
   fmiVersion="2.0"
   modelName="Bridge"
   guid="{8c4e1f3a-2b7d-4e59-9a61-0f3c5d7e9b21}"
-  description="Simply supported Euler-Bernoulli beam (N sine modes, exact modal step) under one moving contact force"
+  description="Simply supported Euler-Bernoulli beam (N sine modes, exact modal step) under one moving contact force. fmi2GetDirectionalDerivative gives the step response: after fmi2DoStep(t, h), the derivatives of the outputs at t + h with respect to each input held shifted by a constant over that step; before any step, the direct feedthrough"
   version="0.1.0"
   generationTool="vbi-cosim 0.1.0"
   variableNamingConvention="structured"
@@ -20,7 +20,7 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="kg/m">
       <BaseUnit kg="1" m="-1"/>

@@ -4,7 +4,7 @@
   fmiVersion="2.0"
   modelName="MovingForce"
   guid="{a71f5c2e-9d34-4b6a-8e05-7b2c9f1d4e68}"
-  description="Constant force P moving at constant speed v"
+  description="Constant force P moving at constant speed v. fmi2GetDirectionalDerivative gives the step response: after fmi2DoStep(t, h), the derivatives of the outputs at t + h with respect to each input held shifted by a constant over that step; before any step, the direct feedthrough"
   version="0.1.0"
   generationTool="vbi-cosim 0.1.0"
   variableNamingConvention="structured"
@@ -20,7 +20,7 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="m">
       <BaseUnit m="1"/>

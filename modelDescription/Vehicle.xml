@@ -4,7 +4,7 @@
   fmiVersion="2.0"
   modelName="Vehicle"
   guid="{3d9a7b15-6e2c-4f80-b4a7-1c8e2f6d0a93}"
-  description="Sprung-mass vehicle (seed Fig. 1) moving at constant speed over a deflecting track, exact body step"
+  description="Sprung-mass vehicle (seed Fig. 1) moving at constant speed over a deflecting track, exact body step. fmi2GetDirectionalDerivative gives the step response: after fmi2DoStep(t, h), the derivatives of the outputs at t + h with respect to each input held shifted by a constant over that step; before any step, the direct feedthrough"
   version="0.1.0"
   generationTool="vbi-cosim 0.1.0"
   variableNamingConvention="structured"
@@ -20,7 +20,7 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="kg">
       <BaseUnit kg="1"/>

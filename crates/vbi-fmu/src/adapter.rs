@@ -10,6 +10,19 @@
 //! new input value marks stale only the outputs that depend on it (the table's `depends_on`, the
 //! same data as the XML's ModelStructure), so a glue can update those alone (the Bridge's
 //! `midspan.a` after a new contact force).
+//!
+//! # Directional derivatives: the step response
+//!
+//! `fmi2GetDirectionalDerivative` of these FMUs gives what a co-simulation master coupling them
+//! implicitly needs (interface-Jacobian coupling): **after `fmi2DoStep(t, h)`**, the derivative
+//! of each output at t + h with respect to each input's value held over that step (the input's
+//! polynomial over [t, t + h] shifted by a constant; the outputs' direct feedthrough at t + h
+//! included); **before any step**, the direct feedthrough ∂y/∂u at the current point, as FMI 2.0
+//! defines it for Co-Simulation. [`TableModel`] keeps the last step's start, length and inputs
+//! ([`StepRecord`], part of the FMU state); a [`Glue`] computes the derivatives from it
+//! ([`Glue::directional_derivative`]): the models are linear apart from their contact
+//! kinematics and a unilateral contact, so for most inputs the tangent of the step is the
+//! model's own step of the perturbation (from rest, no gravity, in the same contact regime).
 
 use std::cell::RefCell;
 
@@ -182,6 +195,30 @@ impl Layout {
     }
 }
 
+/// The inputs of `layout` at their start values.
+fn inputs_of(layout: &Layout) -> Vec<InputPoly> {
+    let start = |v: &&Variable| v.start.unwrap_or(0.0);
+    layout
+        .inputs
+        .iter()
+        .map(|v| InputPoly::new(start(v)))
+        .collect()
+}
+
+#[cold]
+fn not_known(vr: u32) -> Error {
+    Error::Fmi(format!(
+        "value reference {vr} is not a Real input: directional derivatives are taken with respect to inputs"
+    ))
+}
+
+#[cold]
+fn not_unknown(vr: u32) -> Error {
+    Error::Fmi(format!(
+        "value reference {vr} is not a Real output: directional derivatives are of outputs"
+    ))
+}
+
 fn push(rows: &mut Vec<&'static Variable>, v: &'static Variable) -> usize {
     rows.push(v);
     rows.len() - 1
@@ -227,10 +264,22 @@ pub struct Ctx<'a> {
     pub params: Params<'a>,
 }
 
+/// The last step of a model: its start time and length and the inputs at its start (what the
+/// step-response derivatives refer to).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepRecord {
+    pub t: f64,
+    pub h: f64,
+    /// Table order of the inputs, as they were over the step.
+    pub inputs: Vec<InputPoly>,
+}
+
 /// The physics glue of one FMU model: build the physics from the parameters, step it, compute
 /// the outputs. Everything FMI (value references, causality, states, caching) is
 /// [`TableModel`]'s.
 pub trait Glue: Sized + Send {
+    /// True when [`Glue::directional_derivative`] is implemented (providesDirectionalDerivative).
+    const DIRECTIONAL_DERIVATIVES: bool = false;
     /// The physics for these parameter values, each already checked by its row's rule and
     /// [`Glue::check_param`]; rules between parameters are checked here (the error names them).
     fn build(p: &Params) -> Result<Self>;
@@ -260,6 +309,23 @@ pub trait Glue: Sized + Send {
     fn set_state(&mut self, s: &[f64]) -> Result<()>;
     /// True when every state value is finite.
     fn state_is_finite(&self) -> bool;
+    /// The directional derivative of every output (table order of the outputs, into `out`) for
+    /// the input perturbations `seed` (table order of the inputs). After a step (`last`; `c` is
+    /// the model now, at the step's end): each output at the end of that step with each input's
+    /// polynomial shifted by its seed over the whole step. Before any step (`last` None): the
+    /// direct feedthrough at `c`. Must leave the model as it was (a scratch copy of the physics
+    /// may be stepped).
+    fn directional_derivative(
+        &mut self,
+        _c: &Ctx,
+        _last: Option<&StepRecord>,
+        _seed: &[f64],
+        _out: &mut [f64],
+    ) -> Result<()> {
+        Err(Error::Fmi(
+            "this model provides no directional derivatives".into(),
+        ))
+    }
 }
 
 /// The cached output values and which of them are stale.
@@ -302,6 +368,12 @@ pub struct TableModel<G: Glue> {
     /// initialization mode and at every step).
     conflict: Option<String>,
     cache: RefCell<OutputCache>,
+    /// The last step (`stepped`: there was one since the start or a reset), and buffers for
+    /// the directional derivatives' seed and outputs.
+    last: StepRecord,
+    stepped: bool,
+    dd_seed: Vec<f64>,
+    dd_out: Vec<f64>,
 }
 
 impl<G: Glue> TableModel<G> {
@@ -311,18 +383,23 @@ impl<G: Glue> TableModel<G> {
         let start = |v: &&Variable| v.start.unwrap_or(0.0);
         let reals: Vec<f64> = layout.reals.iter().map(start).collect();
         let ints: Vec<i32> = layout.ints.iter().map(|v| start(v) as i32).collect();
-        let inputs = layout
-            .inputs
-            .iter()
-            .map(|v| InputPoly::new(start(v)))
-            .collect();
+        let inputs = inputs_of(&layout);
         let glue = G::build(&Params {
             layout: &layout,
             reals: &reals,
             ints: &ints,
         })?;
         let cache = RefCell::new(OutputCache::new(layout.outputs.len()));
+        let (n_in, n_out) = (layout.inputs.len(), layout.outputs.len());
         Ok(TableModel {
+            last: StepRecord {
+                t: 0.0,
+                h: 0.0,
+                inputs: inputs_of(&layout),
+            },
+            stepped: false,
+            dd_seed: vec![0.0; n_in],
+            dd_out: vec![0.0; n_out],
             layout,
             reals,
             ints,
@@ -592,11 +669,61 @@ impl<G: Glue> Model for TableModel<G> {
             },
         };
         self.glue.step(&ctx, h)?;
+        // (Element by element: a few inputs, cheaper than a memcpy call.)
+        for (a, b) in self.last.inputs.iter_mut().zip(&self.inputs) {
+            *a = *b;
+        }
+        (self.last.t, self.last.h, self.stepped) = (self.t, h, true);
         self.glue.advance_inputs(&mut self.inputs, h);
         self.t += h;
         self.cache.get_mut().forget();
         if !self.glue.state_is_finite() {
             return Err(Error::Solver("the state became non-finite".into()));
+        }
+        Ok(())
+    }
+
+    fn provides_directional_derivative(&self) -> bool {
+        G::DIRECTIONAL_DERIVATIVES
+    }
+
+    /// Maps the value references to the glue's seed (inputs) and outputs.
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        if !G::DIRECTIONAL_DERIVATIVES {
+            return Err(Error::Fmi(
+                "this model provides no directional derivatives".into(),
+            ));
+        }
+        self.check_conflict()?;
+        self.dd_seed.fill(0.0);
+        for (&vr, &dv) in knowns.iter().zip(dv_known) {
+            match self.layout.slot(vr) {
+                Some(Slot::Input(i)) => self.dd_seed[i] += dv,
+                _ => return Err(not_known(vr)),
+            }
+        }
+        let ctx = Ctx {
+            t: self.t,
+            inputs: &self.inputs,
+            params: Params {
+                layout: &self.layout,
+                reals: &self.reals,
+                ints: &self.ints,
+            },
+        };
+        let last = self.stepped.then_some(&self.last);
+        (self.glue).directional_derivative(&ctx, last, &self.dd_seed, &mut self.dd_out)?;
+        for (o, &vr) in dv_unknown.iter_mut().zip(unknowns) {
+            *o = match self.layout.slot(vr) {
+                Some(Slot::Output(i)) => self.dd_out[i],
+                _ => return Err(not_unknown(vr)),
+            };
         }
         Ok(())
     }
@@ -624,6 +751,11 @@ impl<G: Glue> Model for TableModel<G> {
         for i in &self.inputs {
             i.pack(&mut reals);
         }
+        // The last step (for the directional derivatives): stepped, t, h, its inputs.
+        reals.extend([f64::from(u8::from(self.stepped)), self.last.t, self.last.h]);
+        for i in &self.last.inputs {
+            i.pack(&mut reals);
+        }
         self.glue.state(&mut reals);
         ModelSnapshot {
             reals,
@@ -649,14 +781,20 @@ impl<G: Glue> Model for TableModel<G> {
         for (v, &x) in l.reals.iter().zip(&reals) {
             self.check_param(v, x)?;
         }
-        let mut inputs = Vec::with_capacity(l.inputs.len());
-        for _ in 0..l.inputs.len() {
-            inputs.push(InputPoly::unpack(take(
-                &s.reals,
-                &mut pos,
-                InputPoly::PACKED,
-            )?)?);
+        let unpack = |pos: &mut usize| -> Result<Vec<InputPoly>> {
+            (0..l.inputs.len())
+                .map(|_| InputPoly::unpack(take(&s.reals, pos, InputPoly::PACKED)?))
+                .collect()
+        };
+        let inputs = unpack(&mut pos)?;
+        let [stepped, last_t, last_h] = take(&s.reals, &mut pos, 3)? else {
+            return Err(bad("no last step"));
+        };
+        let (stepped, last_t, last_h) = (*stepped, *last_t, *last_h);
+        if !(stepped == 0.0 || stepped == 1.0) || !last_t.is_finite() || !last_h.is_finite() {
+            return Err(bad("corrupt last step"));
         }
+        let last_inputs = unpack(&mut pos)?;
         if !t.is_finite() {
             return Err(bad("non-finite time"));
         }
@@ -667,6 +805,12 @@ impl<G: Glue> Model for TableModel<G> {
         })?;
         glue.set_state(&s.reals[pos..])?;
         (self.reals, self.ints, self.inputs, self.t) = (reals, ints, inputs, t);
+        self.last = StepRecord {
+            t: last_t,
+            h: last_h,
+            inputs: last_inputs,
+        };
+        self.stepped = stepped == 1.0;
         self.glue = glue;
         self.conflict = None;
         self.cache.get_mut().forget();

@@ -9,7 +9,7 @@
 use std::cell::RefCell;
 use std::sync::OnceLock;
 
-use crate::adapter::{Ctx, Glue, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, Mask, Params, StepRecord, TableModel};
 use crate::model::InputPoly;
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
@@ -313,6 +313,27 @@ pub fn bridge_params(p: &Params) -> Result<BridgeParams> {
 pub struct BridgeGlue {
     dynamics: AnyDynamics,
     scratch: RefCell<Scratch>,
+    /// What builds the dynamics (for the directional derivatives' own copy, made at their
+    /// first call).
+    params: BridgeParams,
+    elements: usize,
+    tangent: Option<Box<Tangent>>,
+}
+
+/// A copy of the dynamics for the directional derivatives, and its buffers.
+struct Tangent {
+    dynamics: AnyDynamics,
+    /// States: the bridge's now, the response to the forces of the last step from rest along
+    /// its paths, along shifted paths, and a sum of them.
+    q: Vec<f64>,
+    z0: Vec<f64>,
+    z: Vec<f64>,
+    sum: Vec<f64>,
+    zero: Vec<f64>,
+    inputs: Vec<InputPoly>,
+    paths: Vec<ContactPath>,
+    plus: Vec<f64>,
+    minus: Vec<f64>,
 }
 
 /// The contact paths of the coming step and the kinematics at each contact.
@@ -371,6 +392,9 @@ impl Glue for BridgeGlue {
                 derivatives: vec![[0.0; 4]; n],
                 acc_only: Mask::one(2 * n + 1),
             }),
+            params: bridge_params(p)?,
+            elements,
+            tangent: None,
         })
     }
 
@@ -431,16 +455,7 @@ impl Glue for BridgeGlue {
     /// the path of the step just taken).
     #[inline]
     fn advance_inputs(&mut self, inputs: &mut [InputPoly], h: f64) {
-        let s = self.scratch.get_mut();
-        for (i, path) in inputs.chunks_exact_mut(3).zip(&s.paths) {
-            if i[1].d1.is_none() && i[1].d2.is_none() {
-                i[1].value = path.load(h).x;
-            } else {
-                i[1].advance(h);
-            }
-            i[0].advance(h);
-            i[2].advance(h);
-        }
+        advance_contacts(inputs, &self.scratch.get_mut().paths, h);
     }
 
     fn state(&self, out: &mut Vec<f64>) {
@@ -453,6 +468,218 @@ impl Glue for BridgeGlue {
 
     fn state_is_finite(&self) -> bool {
         self.dynamics.state_is_finite()
+    }
+
+    const DIRECTIONAL_DERIVATIVES: bool = true;
+
+    /// The beam is linear in its state and the contact forces: a force held shifted by δF over
+    /// the step responds as the beam's own exact step from rest under δF along the step's
+    /// paths. The contact positions and speeds enter through the mode shapes, not linearly:
+    /// their derivatives are central differences of the exact response along paths shifted by
+    /// ±s (1e-6 of the span at the step's end; truncation (π s / L)² ~ 1e-14), the response to
+    /// the step's forces from rest along the shifted paths replacing that along the step's
+    /// paths (the free response does not depend on them).
+    fn directional_derivative(
+        &mut self,
+        c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        if self.tangent.is_none() {
+            self.tangent = Some(Box::new(Tangent::new(&self.params, self.elements, c)?));
+        }
+        let Some(tg) = self.tangent.as_deref_mut() else {
+            return Ok(());
+        };
+        out.fill(0.0);
+        if seed.chunks_exact(3).any(|s| s[0] != 0.0) {
+            tg.forces(c, last, seed, out)?;
+        }
+        if seed.chunks_exact(3).any(|s| s[1] != 0.0 || s[2] != 0.0) {
+            self.dynamics.state(tg.q_cleared());
+            tg.positions(c, last, seed, self.params.length, out)?;
+        }
+        Ok(())
+    }
+}
+
+/// Moves the inputs `[F, x, vx]` of each contact to the end of a step of length `h` along
+/// `paths` (a contact without derivatives of its position moves at its speed).
+#[inline(always)]
+fn advance_contacts(inputs: &mut [InputPoly], paths: &[ContactPath], h: f64) {
+    for (i, path) in inputs.chunks_exact_mut(3).zip(paths) {
+        if i[1].d1.is_none() && i[1].d2.is_none() {
+            i[1].value = path.load(h).x;
+        } else {
+            i[1].advance(h);
+        }
+        i[0].advance(h);
+        i[2].advance(h);
+    }
+}
+
+/// Every output of the Bridge (table order) from `dynamics` with the contacts on `paths`.
+fn all_outputs(dynamics: &AnyDynamics, paths: &[ContactPath], out: &mut [f64]) {
+    let (contacts, midspan) = out.split_at_mut(2 * paths.len());
+    let mid = dynamics.values(paths, contacts);
+    midspan.copy_from_slice(&[mid[0], mid[2], mid[1]]);
+}
+
+impl Tangent {
+    fn new(params: &BridgeParams, elements: usize, c: &Ctx) -> Result<Self> {
+        let dynamics = bridge_dynamics(params, elements)?;
+        let ns = 2 * dynamics.n_modes();
+        let n_out = c.params.layout().outputs().len();
+        let z = || vec![0.0; ns];
+        Ok(Tangent {
+            dynamics,
+            q: z(),
+            z0: z(),
+            z: z(),
+            sum: z(),
+            zero: z(),
+            inputs: c.inputs.to_vec(),
+            paths: BridgeGlue::paths(c.inputs),
+            plus: vec![0.0; n_out],
+            minus: vec![0.0; n_out],
+        })
+    }
+
+    fn q_cleared(&mut self) -> &mut Vec<f64> {
+        self.q.clear();
+        &mut self.q
+    }
+
+    /// The paths of `inputs` with each contact's force replaced by the constant `seed` force.
+    fn seeded_paths(&mut self, inputs: &[InputPoly], seed: &[f64]) {
+        for ((p, i), s) in self
+            .paths
+            .iter_mut()
+            .zip(inputs.chunks_exact(3))
+            .zip(seed.chunks_exact(3))
+        {
+            *p = path_of(i);
+            p.f = [s[0], 0.0, 0.0];
+        }
+    }
+
+    /// `out += ∂y/∂F δF`: the step from rest under the seed forces (before any step: the
+    /// direct feedthrough of the forces into `midspan.a`).
+    fn forces(
+        &mut self,
+        c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        self.dynamics.set_state(&self.zero)?;
+        if let Some(l) = last {
+            self.seeded_paths(&l.inputs, seed);
+            self.dynamics.advance(l.h, &self.paths)?;
+        }
+        self.seeded_paths(c.inputs, seed);
+        all_outputs(&self.dynamics, &self.paths, &mut self.plus);
+        for (o, d) in out.iter_mut().zip(&self.plus) {
+            *o += d;
+        }
+        Ok(())
+    }
+
+    /// The state, after the step from rest under the forces of `inputs` (shifted by `sign · s`
+    /// of the seed's positions and speeds), into `z`; the inputs at the end of the step into
+    /// `self.inputs`.
+    fn response(
+        &mut self,
+        l: &StepRecord,
+        seed: &[f64],
+        shift: f64,
+        z_into_z0: bool,
+    ) -> Result<()> {
+        self.inputs.copy_from_slice(&l.inputs);
+        shift_positions(&mut self.inputs, seed, shift);
+        self.paths
+            .iter_mut()
+            .zip(self.inputs.chunks_exact(3))
+            .for_each(|(p, i)| *p = path_of(i));
+        self.dynamics.set_state(&self.zero)?;
+        self.dynamics.advance(l.h, &self.paths)?;
+        let z = if z_into_z0 { &mut self.z0 } else { &mut self.z };
+        z.clear();
+        self.dynamics.state(z);
+        advance_contacts(&mut self.inputs, &self.paths, l.h);
+        Ok(())
+    }
+
+    /// The outputs with the contacts shifted by `shift` times the seed's positions and speeds
+    /// (over the last step, when there was one), into `y`.
+    fn shifted(
+        &mut self,
+        c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        shift: f64,
+        plus: bool,
+    ) -> Result<()> {
+        match last {
+            Some(l) => {
+                self.response(l, seed, shift, false)?;
+                for i in 0..self.sum.len() {
+                    self.sum[i] = self.q[i] + self.z[i] - self.z0[i];
+                }
+            }
+            None => {
+                self.inputs.copy_from_slice(c.inputs);
+                shift_positions(&mut self.inputs, seed, shift);
+                self.sum.copy_from_slice(&self.q);
+            }
+        }
+        self.dynamics.set_state(&self.sum)?;
+        self.paths
+            .iter_mut()
+            .zip(self.inputs.chunks_exact(3))
+            .for_each(|(p, i)| *p = path_of(i));
+        let y = if plus {
+            &mut self.plus
+        } else {
+            &mut self.minus
+        };
+        all_outputs(&self.dynamics, &self.paths, y);
+        Ok(())
+    }
+
+    /// `out += ∂y/∂x δx + ∂y/∂vx δvx` by central differences (see
+    /// [`BridgeGlue::directional_derivative`]); `self.q` holds the bridge's state.
+    fn positions(
+        &mut self,
+        c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        length: f64,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let h = last.map_or(0.0, |l| l.h);
+        let reach = (seed.chunks_exact(3))
+            .map(|s| s[1].abs() + s[2].abs() * h)
+            .fold(0.0, f64::max);
+        let s = 1e-6 * length / reach.max(f64::MIN_POSITIVE);
+        if let Some(l) = last {
+            self.response(l, seed, 0.0, true)?;
+        }
+        self.shifted(c, last, seed, s, true)?;
+        self.shifted(c, last, seed, -s, false)?;
+        for (o, (p, m)) in out.iter_mut().zip(self.plus.iter().zip(&self.minus)) {
+            *o += (p - m) / (2.0 * s);
+        }
+        Ok(())
+    }
+}
+
+/// Shifts each contact's position and speed inputs by `shift` times the seed's.
+fn shift_positions(inputs: &mut [InputPoly], seed: &[f64], shift: f64) {
+    for (i, s) in inputs.chunks_exact_mut(3).zip(seed.chunks_exact(3)) {
+        i[1].value += shift * s[1];
+        i[2].value += shift * s[2];
     }
 }
 

@@ -535,7 +535,9 @@ pub extern "C" fn fmi2DeSerializeFMUstate(
     })
 }
 
-/// Not provided (`providesDirectionalDerivative="false"`): fmi2Error with a log message.
+/// `providesDirectionalDerivative="true"`: the step response. After fmi2DoStep(t, h), the
+/// derivatives of the outputs at t + h with respect to each input held shifted by a constant
+/// over that step; before any step, the direct feedthrough.
 #[no_mangle]
 pub extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
@@ -546,17 +548,13 @@ pub extern "C" fn fmi2GetDirectionalDerivative(
     dvKnown: *const fmi2Real,
     dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
-    let _ = (
-        vUnknown_ref,
-        nUnknown,
-        vKnown_ref,
-        nKnown,
-        dvKnown,
-        dvUnknown,
-    );
-    ffi!(c, GetDirectionalDerivative, |_inst| Err::<(), _>(
-        Error::Fmi("not provided by these FMUs (providesDirectionalDerivative = false)".into())
-    ))
+    ffi!(c, GetDirectionalDerivative, |inst| inst
+        .directional_derivative(
+            slice(vUnknown_ref, nUnknown, "vUnknown_ref[]")?,
+            slice(vKnown_ref, nKnown, "vKnown_ref[]")?,
+            slice(dvKnown, nKnown, "dvKnown[]")?,
+            slice_mut(dvUnknown, nUnknown, "dvUnknown[]")?
+        ))
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -242,6 +242,18 @@ impl Model for AnyModel {
     fn do_step(&mut self, h: f64) -> Result<()> {
         each!(self, m => m.do_step(h))
     }
+    fn provides_directional_derivative(&self) -> bool {
+        each!(self, m => m.provides_directional_derivative())
+    }
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        each!(self, m => m.directional_derivative(unknowns, knowns, dv_known, dv_unknown))
+    }
     fn ready(&self) -> Result<()> {
         each!(self, m => m.ready())
     }
@@ -842,6 +854,42 @@ impl Instance {
             }
             Ok(())
         })
+    }
+
+    /// `fmi2GetDirectionalDerivative` (the step-response convention of [`crate::adapter`]):
+    /// finite seeds for inputs, derivatives of outputs; `dv_unknown` is written only when every
+    /// value is finite.
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        for (&vr, &dv) in knowns.iter().zip(dv_known) {
+            let var = self.var(vr, VarType::Real)?;
+            if var.causality != Causality::Input || !dv.is_finite() {
+                return Err(Error::Fmi(format!(
+                    "fmi2GetDirectionalDerivative: vKnown {} (dvKnown {dv}) must be a Real input with a finite seed",
+                    var.name
+                )));
+            }
+        }
+        for &vr in unknowns {
+            let var = self.var(vr, VarType::Real)?;
+            if var.causality != Causality::Output {
+                return Err(Error::Fmi(format!(
+                    "fmi2GetDirectionalDerivative: vUnknown {} is not an output",
+                    var.name
+                )));
+            }
+        }
+        let mut buf = vec![0.0; dv_unknown.len()];
+        self.model
+            .directional_derivative(unknowns, knowns, dv_known, &mut buf)?;
+        self.refuse_nonfinite(unknowns, &buf, "directional derivative of ")?;
+        dv_unknown.copy_from_slice(&buf);
+        Ok(())
     }
 
     fn check_outputs_finite(&self) -> Result<()> {

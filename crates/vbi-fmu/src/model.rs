@@ -191,6 +191,25 @@ pub trait Model: Send {
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
     /// Advances the model from its time t by h (> 0).
     fn do_step(&mut self, h: f64) -> Result<()>;
+    /// `providesDirectionalDerivative`.
+    fn provides_directional_derivative(&self) -> bool {
+        false
+    }
+    /// `fmi2GetDirectionalDerivative` (`unknowns` outputs, `knowns` inputs): `dv_unknown = J
+    /// dv_known` after a step the step response, before any step the direct feedthrough (the
+    /// convention of [`crate::adapter`]).
+    fn directional_derivative(
+        &mut self,
+        _unknowns: &[u32],
+        _knowns: &[u32],
+        _dv_known: &[f64],
+        _dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        Err(Error::Fmi(
+            "this model provides no directional derivatives (providesDirectionalDerivative = false)"
+                .into(),
+        ))
+    }
     /// Checks what can only be checked once every parameter is set (rules between parameters);
     /// called when initialization mode ends.
     fn ready(&self) -> Result<()> {

@@ -45,6 +45,20 @@ pub struct MovingForceGlue {
 }
 
 impl Glue for MovingForceGlue {
+    /// No inputs: every directional derivative is zero (an empty `vKnown`).
+    const DIRECTIONAL_DERIVATIVES: bool = true;
+
+    fn directional_derivative(
+        &mut self,
+        _c: &Ctx,
+        _last: Option<&crate::adapter::StepRecord>,
+        _seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        out.fill(0.0);
+        Ok(())
+    }
+
     fn build(p: &Params) -> Result<Self> {
         Ok(MovingForceGlue {
             force: MovingForce {

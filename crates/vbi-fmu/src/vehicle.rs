@@ -2,7 +2,7 @@
 //! driven by the bridge's contact deflection (`contact.w`, `contact.v`), exact body step: its
 //! variable table and the glue over [`vbi_physics::VehicleStepper`].
 
-use crate::adapter::{Ctx, Glue, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, Mask, Params, StepRecord, TableModel};
 use crate::model::InputPoly;
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
@@ -87,6 +87,8 @@ pub struct VehicleGlue {
 }
 
 impl Glue for VehicleGlue {
+    const DIRECTIONAL_DERIVATIVES: bool = true;
+
     fn build(p: &Params) -> Result<Self> {
         let params = VehicleParams {
             mass: p.real(VR_MASS),
@@ -157,6 +159,28 @@ impl Glue for VehicleGlue {
 
     fn state_is_finite(&self) -> bool {
         self.u.is_finite() && self.ud.is_finite()
+    }
+
+    /// The body is linear: the step response to `contact.w`, `contact.v` shifted by (δw, δv)
+    /// is the body's own exact step from rest under (δw, δv) (gravity is a constant load and
+    /// drops out), its outputs those of the perturbation: δF = c (δu̇ − δv) + k (δu − δw),
+    /// δa = −δF / M; the position and speed do not depend on the inputs.
+    fn directional_derivative(
+        &mut self,
+        _c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        let (dw, dv) = (seed[0], seed[1]);
+        let (mut du, mut dud) = (0.0, 0.0);
+        if let Some(l) = last {
+            self.stepper.advance(&mut du, &mut dud, l.h, |_| (dw, dv))?;
+        }
+        let p = &self.params;
+        let df = p.suspension_force(du, dud, dw, dv);
+        out.copy_from_slice(&[df, 0.0, 0.0, du, dud, -df / p.mass]);
+        Ok(())
     }
 }
 

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::instance::{ModelKind, LOG_CATEGORIES};
+use crate::model::Model;
 use crate::variables::{Causality, Initial, Table, VarType, Variable};
 use vbi_core::{Error, Result};
 
@@ -56,6 +57,21 @@ pub fn model_summary(kind: ModelKind) -> &'static str {
     }
 }
 
+/// The description attribute: the model's summary and, where it provides them, the convention
+/// of its directional derivatives.
+pub fn description(kind: ModelKind) -> String {
+    let summary = model_summary(kind);
+    match kind.new_model().provides_directional_derivative() {
+        false => summary.to_string(),
+        true => format!(
+            "{summary}. fmi2GetDirectionalDerivative gives the step response: after \
+             fmi2DoStep(t, h), the derivatives of the outputs at t + h with respect to each \
+             input held shifted by a constant over that step; before any step, the direct \
+             feedthrough"
+        ),
+    }
+}
+
 /// Default stop time: the seed's span crossed at 160 km/h plus 2 s of free vibration.
 pub fn default_stop_time() -> f64 {
     30.0 / crate::vehicle::DEFAULT_SPEED + 2.0
@@ -94,9 +110,10 @@ pub fn model_description(kind: ModelKind) -> String {
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>"#,
+    providesDirectionalDerivative="{dd}"/>"#,
         guid = kind.guid(),
-        desc = escape(model_summary(kind)),
+        desc = escape(&description(kind)),
+        dd = kind.new_model().provides_directional_derivative(),
         ver = env!("CARGO_PKG_VERSION"),
     );
     let used: Vec<&str> = t.vars().iter().map(|v| v.unit).collect();

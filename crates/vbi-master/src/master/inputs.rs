@@ -85,6 +85,7 @@ impl Inputs {
     /// (all inputs in one `fmi2SetReal`; a set clears input derivatives), then the derivatives.
     /// Only the orders the polynomial knows are sent: an FMU told "derivative = 0" may treat that
     /// differently from "no derivative" (the Bridge then ignores `contact.vx`).
+    #[inline(always)]
     pub fn send<S: CoSimSlave>(
         &mut self,
         c: usize,

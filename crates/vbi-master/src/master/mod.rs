@@ -391,7 +391,7 @@ impl<S: CoSimSlave> Master<S> {
     /// or, Gauss–Seidel, a source that steps first, not across a restart: interpolated through
     /// the source's new value, read after that source's step), or interpolated through the
     /// iterate of the end values; plus the offsets of the Jacobian scheme or NEPCE.
-    #[inline]
+    #[inline(always)]
     fn predict(&mut self, c: usize, iv: &Interval) {
         let port = &self.topo.ports[c];
         let interp = port.has_interp && !iv.restart;
@@ -423,7 +423,7 @@ impl<S: CoSimSlave> Master<S> {
     }
 
     /// Predicts and sends component `c`'s inputs and steps it over `iv`.
-    #[inline]
+    #[inline(always)]
     fn step_component(&mut self, c: usize, iv: &Interval) -> Result<()> {
         if self.inputs.sends(c) {
             self.predict(c, iv);
