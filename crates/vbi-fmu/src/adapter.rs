@@ -744,23 +744,33 @@ impl<G: Glue> Model for TableModel<G> {
         self.check_conflict()
     }
 
-    /// `[t, Real parameters…, inputs (packed)…, state…]` and the Integer parameters.
+    /// `[t, Real parameters…, inputs (packed)…, last step…, state…]` and the Integer
+    /// parameters.
     fn snapshot(&self) -> ModelSnapshot {
-        let mut reals = vec![self.t];
+        let mut s = ModelSnapshot {
+            reals: Vec::new(),
+            ints: Vec::new(),
+        };
+        self.snapshot_into(&mut s);
+        s
+    }
+
+    fn snapshot_into(&self, s: &mut ModelSnapshot) {
+        let reals = &mut s.reals;
+        reals.clear();
+        reals.push(self.t);
         reals.extend_from_slice(&self.reals);
         for i in &self.inputs {
-            i.pack(&mut reals);
+            i.pack(reals);
         }
         // The last step (for the directional derivatives): stepped, t, h, its inputs.
         reals.extend([f64::from(u8::from(self.stepped)), self.last.t, self.last.h]);
         for i in &self.last.inputs {
-            i.pack(&mut reals);
+            i.pack(reals);
         }
-        self.glue.state(&mut reals);
-        ModelSnapshot {
-            reals,
-            ints: self.ints.iter().map(|&i| i as i64).collect(),
-        }
+        self.glue.state(reals);
+        s.ints.clear();
+        s.ints.extend(self.ints.iter().map(|&i| i as i64));
     }
 
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
@@ -798,12 +808,23 @@ impl<G: Glue> Model for TableModel<G> {
         if !t.is_finite() {
             return Err(bad("non-finite time"));
         }
-        let mut glue = G::build(&Params {
-            layout: l,
-            reals: &reals,
-            ints: &ints,
-        })?;
-        glue.set_state(&s.reals[pos..])?;
+        let bits = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .map(|x| x.to_bits())
+                .eq(b.iter().map(|x| x.to_bits()))
+        };
+        if self.conflict.is_none() && bits(&reals, &self.reals) && ints == self.ints {
+            // The same parameters: the same physics (its caches kept); only its state changes.
+            self.glue.set_state(&s.reals[pos..])?;
+        } else {
+            let mut glue = G::build(&Params {
+                layout: l,
+                reals: &reals,
+                ints: &ints,
+            })?;
+            glue.set_state(&s.reals[pos..])?;
+            self.glue = glue;
+        }
         (self.reals, self.ints, self.inputs, self.t) = (reals, ints, inputs, t);
         self.last = StepRecord {
             t: last_t,
@@ -811,7 +832,6 @@ impl<G: Glue> Model for TableModel<G> {
             inputs: last_inputs,
         };
         self.stepped = stepped == 1.0;
-        self.glue = glue;
         self.conflict = None;
         self.cache.get_mut().forget();
         Ok(())

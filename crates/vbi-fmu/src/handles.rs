@@ -241,10 +241,40 @@ impl StateTable {
         }
     }
 
+    /// The slot of `token` whether or not its state is lent out (by [`StateTable::take`]).
+    fn index_any(&self, token: *mut c_void) -> Result<usize> {
+        let t = token as usize as u64;
+        let index = index_of(t);
+        match self.slots.get(index) {
+            Some((live, _)) if *live == t && t != 0 => Ok(index),
+            _ => Err(not_live(token)),
+        }
+    }
+
     /// The state behind a live token of this instance.
     pub fn get(&self, token: *mut c_void) -> Result<&Snapshot> {
         let i = self.index(token)?;
         Ok(self.slots[i].1.as_ref().expect("a live slot holds a state"))
+    }
+
+    /// The state behind a live token, to overwrite in place.
+    pub fn get_mut(&mut self, token: *mut c_void) -> Result<&mut Snapshot> {
+        let i = self.index(token)?;
+        Ok(self.slots[i].1.as_mut().expect("a live slot holds a state"))
+    }
+
+    /// Takes the state behind a live token out (its slot stays reserved); give it back with
+    /// [`StateTable::put_back`].
+    pub fn take(&mut self, token: *mut c_void) -> Result<Snapshot> {
+        let i = self.index(token)?;
+        Ok(self.slots[i].1.take().expect("a live slot holds a state"))
+    }
+
+    /// Puts a state taken by [`StateTable::take`] back.
+    pub fn put_back(&mut self, token: *mut c_void, s: Snapshot) {
+        if let Ok(i) = self.index_any(token) {
+            self.slots[i].1 = Some(s);
+        }
     }
 
     /// Replaces the state behind a live token.

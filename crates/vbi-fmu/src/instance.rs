@@ -263,6 +263,9 @@ impl Model for AnyModel {
     fn snapshot(&self) -> ModelSnapshot {
         each!(self, m => m.snapshot())
     }
+    fn snapshot_into(&self, s: &mut ModelSnapshot) {
+        each!(self, m => m.snapshot_into(s))
+    }
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
         each!(self, m => m.restore(s))
     }
@@ -519,6 +522,11 @@ impl Instance {
     /// Logs an event (`logEvents`).
     pub fn event(&self, msg: &str) {
         self.log(fmi2Status::fmi2OK, "logEvents", msg);
+    }
+    /// True when `logEvents` messages are logged (so that a message is formatted only then).
+    #[inline]
+    pub fn logs_events(&self) -> bool {
+        self.log_mask & cat_bit("logEvents") != 0
     }
     /// Logs a call (`logCalls`).
     #[inline]
@@ -960,15 +968,17 @@ impl Instance {
         if matches!(s.state, State::Fatal | State::StepInProgress) {
             return Err(Error::Fmi("FMU state has an invalid machine state".into()));
         }
-        let mut model = self.kind.new_model();
-        model.restore(&s.model)?;
-        self.model = model;
+        // In place: the model's restore changes nothing unless it succeeds (and keeps its
+        // physics when the parameters are those it has, so a rollback per macro step is cheap).
+        self.model.restore(&s.model)?;
         self.stop_time = s.stop_time;
         self.state = s.state;
-        self.event(&format!(
-            "FMU state restored at t = {} s",
-            self.model.time()
-        ));
+        if self.logs_events() {
+            self.event(&format!(
+                "FMU state restored at t = {} s",
+                self.model.time()
+            ));
+        }
         Ok(())
     }
 
@@ -981,17 +991,31 @@ impl Instance {
         Ok(into)
     }
 
-    /// `fmi2GetFMUstate`: the current state into a new state or over the live state `into`.
+    /// `fmi2GetFMUstate`: the current state into a new state or over the live state `into`
+    /// (overwritten in place, reusing its memory).
     pub fn save_state(&mut self, into: fmi2FMUstate) -> Result<fmi2FMUstate> {
-        let token = self.store_state(into, self.snapshot())?;
-        self.event(&format!("FMU state saved at t = {} s", self.time()));
+        let token = match into.is_null() {
+            true => self.store_state(into, self.snapshot())?,
+            false => {
+                let s = self.states.get_mut(into)?;
+                (s.state, s.stop_time) = (self.state, self.stop_time);
+                self.model.snapshot_into(&mut s.model);
+                into
+            }
+        };
+        if self.logs_events() {
+            self.event(&format!("FMU state saved at t = {} s", self.time()));
+        }
         Ok(token)
     }
 
     /// `fmi2SetFMUstate`.
     pub fn restore_state(&mut self, token: fmi2FMUstate) -> Result<()> {
-        let s = self.states.get(token)?.clone();
-        self.restore(&s)
+        // The table lends the state while the instance restores from it.
+        let s = self.states.take(token)?;
+        let r = self.restore(&s);
+        self.states.put_back(token, s);
+        r
     }
 
     /// `fmi2FreeFMUstate` of a live state.

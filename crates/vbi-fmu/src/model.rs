@@ -221,6 +221,10 @@ pub trait Model: Send {
     }
     /// Everything needed to continue bit-identically.
     fn snapshot(&self) -> ModelSnapshot;
+    /// [`Model::snapshot`] into `s`, reusing its memory.
+    fn snapshot_into(&self, s: &mut ModelSnapshot) {
+        *s = self.snapshot();
+    }
     /// Restores a snapshot taken by the same kind of model (checked for consistency).
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()>;
     /// Back to the defaults of a fresh instance.
