@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::master::system::SystemSpec;
-use crate::master::MasterOptions;
+use crate::master::{BondEnergy, MasterOptions, PowerBond, Stats};
 use crate::physics::Outputs;
 use crate::scenario::Scenario;
 use crate::simulate::{BridgeKind, Method, SimOptions, TimeSeries, VehicleKind};
@@ -18,7 +18,10 @@ pub const CSV_COLUMNS: [&str; 7] = ["t", "w_mid", "u", "F", "w_contact", "x", "a
 /// The recorded outputs of one co-simulation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CosimResult {
+    /// The output grid (an adaptive run: its start, end and first step).
     pub grid: Grid,
+    /// The time of each row: the grid's points, or every accepted point of an adaptive run.
+    pub times: Vec<f64>,
     /// Recorded column names (without `t`).
     pub columns: Vec<String>,
     /// Row-major values, `columns.len()` per grid point.
@@ -27,6 +30,10 @@ pub struct CosimResult {
     pub steps: usize,
     /// Wall time of the stepping loop alone (s).
     pub loop_seconds: f64,
+    /// What the run cost and how it went (the master's statistics).
+    pub stats: Stats,
+    /// The energy balance of each power bond, with its connections' names.
+    pub energy: Vec<(String, BondEnergy)>,
 }
 
 impl CosimResult {
@@ -40,7 +47,7 @@ impl CosimResult {
         let (u, a, wc) = (or_zero("u"), or_zero("a_mid"), or_zero("w_contact"));
         let rows = (0..w.len())
             .map(|i| Outputs {
-                t: self.grid.t(i),
+                t: self.times[i],
                 w_mid: w[i],
                 a_mid: a[i],
                 u: u[i],
@@ -93,7 +100,7 @@ impl CosimResult {
                 continue;
             }
             line.clear();
-            line.push_str(buf.format(self.grid.t(i)));
+            line.push_str(buf.format(self.times[i]));
             for (j, c) in std_cols.iter().enumerate() {
                 let v = match c {
                     Some(k) => r[*k],
@@ -124,17 +131,144 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
     m.run()?;
     let loop_seconds = t0.elapsed().as_secs_f64();
     let steps = m.n_steps();
-    let rows = m.rows().to_vec();
+    let (rows, times) = (m.rows().to_vec(), m.times().to_vec());
+    let names = m.connection_names();
+    let energy = (m.energy().iter())
+        .map(|e| {
+            let (a, b) = (&names[e.bond.0], &names[e.bond.1]);
+            (format!("{a} / {b}"), *e)
+        })
+        .collect();
+    let stats = m.stats();
     for s in m.slaves_mut() {
         s.terminate()?;
     }
     Ok(CosimResult {
         grid,
+        times,
         columns: spec.columns(),
         rows,
         steps,
         loop_seconds,
+        stats,
+        energy,
     })
+}
+
+/// The interface of a system for the coupling schemes, from the contract's port names: each
+/// power bond (an effort `A.….F` → `B.….F` with the flow `B.….v` → `A.….v` back between the same
+/// contacts), and each connection's nominal magnitude for scenario `sc` (the scale of its
+/// tolerance while it is still near zero: the static load for a force, the static midspan
+/// deflection for a deflection, that over the time a contact takes to cross a span for a
+/// velocity, the span for a position, the speed for a speed; 0 where the name says nothing).
+pub fn interface_of(
+    spec: &SystemSpec,
+    sc: Option<&Scenario>,
+    kind: VehicleKind,
+) -> (Vec<PowerBond>, Vec<f64>) {
+    let conns = &spec.connections;
+    // `comp.contact[k].F` → `comp.contact[k]`.
+    let force_port = |s: &str| s.strip_suffix(".F").map(str::to_string);
+    let mut bonds = Vec::new();
+    for (e, c) in conns.iter().enumerate() {
+        let (Some(from), Some(to)) = (force_port(&c.from), force_port(&c.to)) else {
+            continue;
+        };
+        let (fv, tv) = (format!("{to}.v"), format!("{from}.v"));
+        if let Some(f) = conns.iter().position(|d| d.from == fv && d.to == tv) {
+            bonds.push(PowerBond { effort: e, flow: f });
+        }
+    }
+    let nominal = match sc {
+        None => Vec::new(),
+        Some(sc) => {
+            let forces = conns.iter().filter(|c| c.to.ends_with(".F")).count().max(1) as f64;
+            let load = match kind {
+                VehicleKind::Force => sc.force_amplitude(),
+                _ => sc.vehicle.mass * sc.g,
+            };
+            let w = sc.bridge.static_midspan(load);
+            let (l, v) = (sc.bridge.length, sc.speed());
+            (conns.iter())
+                .map(|c| match c.from.rsplit_once('.').map_or("", |x| x.1) {
+                    "F" => load / forces,
+                    "w" => w,
+                    "v" => w * v.max(1e-3) / l,
+                    "x" => l,
+                    "vx" => v,
+                    _ => 0.0,
+                })
+                .collect()
+        }
+    };
+    (bonds, nominal)
+}
+
+/// The monolithic reference at the times of `res`: on its grid (a fixed step), or, for an
+/// adaptive run, on a fine grid (at most 50 µs and the run's smallest step) interpolated to the
+/// accepted times by cubic Lagrange polynomials through four reference points on the same side
+/// of every restart time (`breaks`); interpolation error about (ω Δt)⁴/200 of a component of
+/// frequency ω, below 1e-7 for the contact modes near 160 Hz.
+pub fn reference_at(
+    sc: &Scenario,
+    kind: VehicleKind,
+    bridge: BridgeKind,
+    res: &CosimResult,
+    breaks: &[f64],
+) -> Result<TimeSeries> {
+    let on_grid = res.times.len() == res.grid.n + 1
+        && (res.times.iter().enumerate())
+            .all(|(i, &t)| (t - res.grid.t(i)).abs() <= 1e-12 * (1.0 + t.abs()));
+    if on_grid {
+        return reference_for(sc, kind, &res.grid, bridge);
+    }
+    let span = res.grid.t_end() - res.grid.t0;
+    let dt = 5e-5_f64.min(res.stats.h_min.max(1e-7));
+    let fine = Grid::new(res.grid.t0, res.grid.t_end(), span / (span / dt).ceil())?;
+    let r = reference_for(sc, kind, &fine, bridge)?;
+    let rows = (res.times.iter())
+        .map(|&t| interpolate(&r.rows, &fine, t, breaks))
+        .collect();
+    Ok(TimeSeries {
+        rows,
+        modal: Vec::new(),
+    })
+}
+
+/// The rows of `rows` (on `grid`) interpolated at `t` (see [`reference_at`]).
+fn interpolate(rows: &[Outputs], grid: &Grid, t: f64, breaks: &[f64]) -> Outputs {
+    let n = rows.len();
+    let i = (((t - grid.t0) / grid.dt).floor().max(0.0) as usize).min(n.saturating_sub(2));
+    // Four points i-1..=i+2, moved so that none lies across a break from t.
+    let mut lo = i.saturating_sub(1).min(n.saturating_sub(4));
+    for &b in breaks {
+        if b <= t {
+            while lo < n - 4 && grid.t(lo) < b {
+                lo += 1;
+            }
+        } else {
+            while lo > 0 && grid.t(lo + 3) > b {
+                lo -= 1;
+            }
+        }
+    }
+    let ts: [f64; 4] = std::array::from_fn(|k| grid.t(lo + k));
+    let w: [f64; 4] = std::array::from_fn(|k| {
+        (0..4)
+            .filter(|&j| j != k)
+            .map(|j| (t - ts[j]) / (ts[k] - ts[j]))
+            .product()
+    });
+    let mix = |f: fn(&Outputs) -> f64| (0..4).map(|k| w[k] * f(&rows[lo + k])).sum::<f64>();
+    Outputs {
+        t,
+        w_mid: mix(|r| r.w_mid),
+        a_mid: mix(|r| r.a_mid),
+        u: mix(|r| r.u),
+        force: mix(|r| r.force),
+        x: mix(|r| r.x),
+        w_contact: mix(|r| r.w_contact),
+    }
 }
 
 /// The macro-step grid of a scenario: 0 … t_end (default: exit time + 2 s) in n equal steps of
@@ -289,6 +423,13 @@ pub struct Comparison {
     /// max |u − u_ref| (m) and the reference's max |u| (NaN when u was not recorded).
     pub err_u: f64,
     pub peak_u: f64,
+    /// The co-simulation's own max |w_mid|.
+    pub cosim_peak_w_mid: f64,
+    /// Contact force `F` (when recorded, else NaN): max |F − F_ref| (N), the reference's and the
+    /// co-simulation's max |F|.
+    pub err_f: f64,
+    pub peak_f: f64,
+    pub cosim_peak_f: f64,
 }
 
 impl Comparison {
@@ -315,6 +456,7 @@ impl Comparison {
         let mut c = Comparison::default();
         let w = res.column(w_col).unwrap_or_default();
         let u = u_col.and_then(|k| res.column(k));
+        let f = res.column("F");
         let last = reference.rows.len().saturating_sub(1);
         for (i, r) in reference.rows.iter().enumerate() {
             if !inside(r.t) || (i % stride.max(1) != 0 && i != last) {
@@ -322,15 +464,24 @@ impl Comparison {
             }
             if let Some(x) = w.get(i) {
                 c.err_w_mid = c.err_w_mid.max((x - r.w_mid).abs());
+                c.cosim_peak_w_mid = c.cosim_peak_w_mid.max(x.abs());
             }
             c.peak_w_mid = c.peak_w_mid.max(r.w_mid.abs());
             if let Some(x) = u.as_ref().and_then(|u| u.get(i)) {
                 c.err_u = c.err_u.max((x - r.u).abs());
             }
             c.peak_u = c.peak_u.max(r.u.abs());
+            if let Some(x) = f.as_ref().and_then(|f| f.get(i)) {
+                c.err_f = c.err_f.max((x - r.force).abs());
+                c.cosim_peak_f = c.cosim_peak_f.max(x.abs());
+            }
+            c.peak_f = c.peak_f.max(r.force.abs());
         }
         if u.is_none() {
             c.err_u = f64::NAN;
+        }
+        if f.is_none() {
+            c.err_f = f64::NAN;
         }
         c
     }

@@ -40,8 +40,11 @@ fn instance(file: &str, params: &[(&str, f64)]) -> Instance {
     i
 }
 
+/// Variable names with their value references.
+type Ports = Vec<(String, u32)>;
+
 /// Value references of the Real inputs and outputs.
-fn ports(i: &Instance) -> (Vec<(String, u32)>, Vec<(String, u32)>) {
+fn ports(i: &Instance) -> (Ports, Ports) {
     let vars = &i.description().variables;
     let of = |c: Causality| {
         (vars.iter())

@@ -7,8 +7,8 @@ use clap::{Args, ValueEnum};
 
 use super::{BridgeArgs, ScenarioArgs};
 use crate::cosim::{
-    builtin_system, macro_grid, reference_case, reference_for, run_system, short, Comparison,
-    CosimResult, ReferenceCase, FE_REFERENCE_STEP,
+    builtin_system, macro_grid, reference_case, run_system, short, Comparison, CosimResult,
+    ReferenceCase, FE_REFERENCE_STEP,
 };
 use crate::error::{Error, Result};
 use crate::importer::Fmu;
@@ -213,6 +213,8 @@ pub struct CosimArgs {
     /// Skip the comparison with the monolithic RK45 solution.
     #[arg(long)]
     pub no_compare: bool,
+    #[command(flatten)]
+    pub coupling: super::coupling::CouplingArgs,
 }
 
 pub fn run(a: CosimArgs) -> Result<()> {
@@ -236,12 +238,16 @@ pub fn run(a: CosimArgs) -> Result<()> {
     let stride =
         crate::simulate::output_stride(a.output_interval, a.macro_step, "--output-interval")?;
     super::check_output("--out", a.out.as_deref())?;
-    let opts = MasterOptions {
+    let mut opts = MasterOptions {
         algorithm: a.algorithm.into(),
         extrapolation: a.extrapolation as usize,
         output_derivatives: a.output_derivatives,
         ..Default::default()
     };
+    let case = setup.case.as_ref().ok();
+    let case_kind = case.map_or(kind, |c| c.kind);
+    let spec_sc = case.map(|c| &c.scenario);
+    (a.coupling).apply(&mut opts, &setup.spec, spec_sc, case_kind, grid.dt)?;
     print_header(&setup, &opts, &grid);
     for n in setup
         .notes
@@ -260,11 +266,12 @@ pub fn run(a: CosimArgs) -> Result<()> {
         res.loop_seconds * 1e3,
         res.loop_seconds * 1e6 / res.steps.max(1) as f64
     );
+    super::coupling::print_summary(&res, &opts);
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         super::simulate::print_summary(&Summary::of(&ts, &c.scenario, c.kind));
     }
     if !a.no_compare {
-        compare(&res, &setup, &grid)?;
+        compare(&res, &setup)?;
     }
     if let Some(p) = &a.out {
         let missing_u = if kind == VehicleKind::Force {
@@ -320,7 +327,7 @@ pub fn refuse_scenario_flags(s: &ScenarioArgs, bridge: Option<&BridgeArgs>) -> R
 }
 
 /// Prints the comparison with the monolithic counterpart of the system, or why there is none.
-fn compare(res: &CosimResult, setup: &Setup, grid: &crate::solvers::Grid) -> Result<()> {
+fn compare(res: &CosimResult, setup: &Setup) -> Result<()> {
     let c = match &setup.case {
         Ok(c) => c,
         Err(why) => {
@@ -332,20 +339,16 @@ fn compare(res: &CosimResult, setup: &Setup, grid: &crate::solvers::Grid) -> Res
         println!("  comparison skipped: the system records no midspan deflection");
         return Ok(());
     }
-    let r = reference_for(&c.scenario, c.kind, grid, c.bridge)?;
+    let breaks = &setup.spec.restart_times;
+    let r = crate::cosim::reference_at(&c.scenario, c.kind, c.bridge, res, breaks)?;
     if matches!(c.bridge, BridgeKind::Fe(_)) {
         println!(
             "  reference: the same FE model by Newmark-beta, steps <= {FE_REFERENCE_STEP:e} s (own error ~1e-6 of the peak)"
         );
     }
-    print_comparison(&Comparison::of_columns(
-        res,
-        &r,
-        None,
-        &c.w_column,
-        c.u_column.as_deref(),
-        1,
-    ));
+    let cmp = Comparison::of_columns(res, &r, None, &c.w_column, c.u_column.as_deref(), 1);
+    print_comparison(&cmp);
+    super::coupling::print_true_error(&cmp, res.stats.estimate);
     Ok(())
 }
 

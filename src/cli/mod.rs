@@ -2,6 +2,7 @@
 
 mod bench;
 mod cosim;
+mod coupling;
 mod demo;
 mod fmu;
 mod simulate;
