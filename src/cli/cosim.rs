@@ -215,6 +215,9 @@ pub struct CosimArgs {
     pub no_compare: bool,
     #[command(flatten)]
     pub coupling: super::coupling::CouplingArgs,
+    /// Draw w_mid(t), u(t) and, when compared, the reference and the difference, into this SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
 }
 
 pub fn run(a: CosimArgs) -> Result<()> {
@@ -238,6 +241,19 @@ pub fn run(a: CosimArgs) -> Result<()> {
     let stride =
         crate::simulate::output_stride(a.output_interval, a.macro_step, "--output-interval")?;
     super::check_output("--out", a.out.as_deref())?;
+    super::check_output("--plot", a.plot.as_deref())?;
+    if a.plot.is_some() {
+        let cols = setup.spec.columns();
+        if let Some(c) = ["w_mid", "x", "F"]
+            .iter()
+            .find(|c| !cols.iter().any(|x| x == *c))
+        {
+            return Err(Error::param(
+                "--plot",
+                format!("needs the recorded columns w_mid, x and F; the system records no `{c}`"),
+            ));
+        }
+    }
     let mut opts = MasterOptions {
         algorithm: a.algorithm.into(),
         extrapolation: a.extrapolation as usize,
@@ -270,8 +286,21 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         super::simulate::print_summary(&Summary::of(&ts, &c.scenario, c.kind));
     }
-    if !a.no_compare {
-        compare(&res, &setup)?;
+    let reference = if a.no_compare {
+        None
+    } else {
+        compare(&res, &setup)?
+    };
+    if let (Some(p), Some(ts)) = (&a.plot, res.time_series()) {
+        let (fsc, fkind, fbridge) = match &setup.case {
+            Ok(c) => (&c.scenario, c.kind, c.bridge),
+            Err(_) => (&sc, kind, bridge),
+        };
+        let scheme = (opts.algorithm, opts.extrapolation, grid.dt);
+        let fig =
+            crate::figures::cosim_figure(fsc, fkind, &fbridge, scheme, &ts, reference.as_ref());
+        crate::plot::write_svg(p, &fig)?;
+        println!("wrote {}", p.display());
     }
     if let Some(p) = &a.out {
         let missing_u = if kind == VehicleKind::Force {
@@ -327,17 +356,19 @@ pub fn refuse_scenario_flags(s: &ScenarioArgs, bridge: Option<&BridgeArgs>) -> R
 }
 
 /// Prints the comparison with the monolithic counterpart of the system, or why there is none.
-fn compare(res: &CosimResult, setup: &Setup) -> Result<()> {
+/// Prints the comparison with the monolithic reference and returns the reference (None when
+/// there is none).
+fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::TimeSeries>> {
     let c = match &setup.case {
         Ok(c) => c,
         Err(why) => {
             println!("  no monolithic reference for this system: {why}");
-            return Ok(());
+            return Ok(None);
         }
     };
     if res.column(&c.w_column).is_none() {
         println!("  comparison skipped: the system records no midspan deflection");
-        return Ok(());
+        return Ok(None);
     }
     let breaks = &setup.spec.restart_times;
     let r = crate::cosim::reference_at(&c.scenario, c.kind, c.bridge, res, breaks)?;
@@ -349,7 +380,7 @@ fn compare(res: &CosimResult, setup: &Setup) -> Result<()> {
     let cmp = Comparison::of_columns(res, &r, None, &c.w_column, c.u_column.as_deref(), 1);
     print_comparison(&cmp);
     super::coupling::print_true_error(&cmp, res.stats.estimate);
-    Ok(())
+    Ok(Some(r))
 }
 
 /// Prints the max errors against the monolithic solution.

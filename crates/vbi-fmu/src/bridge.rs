@@ -50,7 +50,7 @@ pub fn contact_vrs(n: usize, k: usize) -> [u32; 5] {
     [b, b + 1, b + 2, b + 3, b + 4]
 }
 
-/// The Bridge's parameters (DESIGN.md §2, plus `n_elements`, `zeta`, `f1`).
+/// The Bridge's parameters (docs/design.md §2, plus `n_elements`, `zeta`, `f1`).
 static PARAMETERS: &[Variable] = &[
     Variable::param("L", VR_L, "m", 30.0, "Span length").checked(Check::Positive),
     Variable::param(

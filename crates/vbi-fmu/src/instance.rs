@@ -49,7 +49,7 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
-    /// The three FMUs of DESIGN.md §2 (the one-contact Bridge).
+    /// The three FMUs of docs/design.md §2 (the one-contact Bridge).
     pub const ALL: [ModelKind; 3] = [
         ModelKind::Bridge(Contacts::ONE),
         ModelKind::Vehicle,
