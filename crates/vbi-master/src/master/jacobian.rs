@@ -12,8 +12,14 @@
 //! ```
 //!
 //! one dense system (I − L J) δ = r⁰ over the connections, solved by LU with partial pivoting. The
-//! slaves are restored and step again from E + δ; for linear slaves that is the coupled solution
-//! of the step. Where a slave is not linear (a contact that opens) the residual that remains is
+//! slaves are restored and step again. Inside a stretch between restart times the unknowns are
+//! the end values x the inputs are interpolated through (order p, as in the iterative schemes:
+//! x⁰ = E(t_{k+1}), x ← x + δ), so the inputs stay continuous at t_k and the converged step is
+//! the iterative schemes' fixed point; J is then the exact derivative for p = 0 and, for p ≥ 1,
+//! that of a constant shift where the interpolation moves only the end (close for the stiff
+//! contacts this scheme is for, whose end values follow the end inputs quasi-statically), so
+//! a linear step takes one or two corrections. Across a restart time (no interpolation) the
+//! extrapolation itself is shifted, E + δ, for which J is exact. Where a slave is not linear (a contact that opens) the residual that remains is
 //! reduced by Newton iterations with the same matrix, refreshed from the newest step when a
 //! Newton iteration did not reduce the residual tenfold.
 //!
@@ -39,6 +45,8 @@ pub(super) struct InterfaceJacobian {
     a: Vec<f64>,
     piv: Vec<usize>,
     r: Vec<f64>,
+    /// The Newton correction.
+    delta: Vec<f64>,
     small: Vec<bool>,
 }
 
@@ -59,6 +67,7 @@ impl InterfaceJacobian {
             a: vec![0.0; n * n],
             piv: vec![0; n],
             r: vec![0.0; n],
+            delta: vec![0.0; n],
             small: vec![false; n],
         }
     }
@@ -133,9 +142,9 @@ impl InterfaceJacobian {
         })
     }
 
-    /// Solves (I − L J) δ = r for the residuals in `self.r`, into `delta`.
-    fn solve(&self, delta: &mut [f64]) {
-        lu_solve(&self.a, &self.piv, self.n, &self.r, delta);
+    /// Solves (I − L J) δ = r for the residuals in `self.r`, into `self.delta`.
+    fn solve_into_delta(&mut self) {
+        lu_solve(&self.a, &self.piv, self.n, &self.r, &mut self.delta);
     }
 }
 
@@ -196,9 +205,20 @@ impl<S: CoSimSlave> Master<S> {
     }
 
     fn jacobian_with(&mut self, jac: &mut InterfaceJacobian, iv: &Interval) -> Result<Attempt> {
-        let max_iter = self.opts.iteration.max_iter;
-        self.source = Source::Predicted;
+        let (max_iter, h) = (self.opts.iteration.max_iter, iv.tn - iv.t);
+        // Inside a stretch the unknowns are the end values the inputs are interpolated through
+        // (as the iterative schemes'): no jump at t_k. Across a restart (no interpolation
+        // there) the extrapolation is shifted.
+        let by_end_values = !iv.restart;
         self.shift.fill(0.0);
+        if by_end_values {
+            for ci in 0..jac.n {
+                self.guess[ci] = self.history.extrapolation(ci).value(h);
+            }
+            self.source = Source::Guess;
+        } else {
+            self.source = Source::Predicted;
+        }
         self.advance_reading(iv)?;
         let mut a = self.interface_residual(jac, iv, 1);
         let mut refresh = true;
@@ -207,9 +227,12 @@ impl<S: CoSimSlave> Master<S> {
                 self.stats.derivatives += jac.evaluate(&mut self.slaves, &self.topo)?;
                 jac.factor(&self.topo, iv.t)?;
             }
-            // (`guess` is the Newton correction's buffer here: this scheme has no iterate.)
-            jac.solve(&mut self.guess);
-            for (s, d) in self.shift.iter_mut().zip(&self.guess) {
+            jac.solve_into_delta();
+            let unknowns = match by_end_values {
+                true => &mut self.guess,
+                false => &mut self.shift,
+            };
+            for (s, d) in unknowns.iter_mut().zip(&jac.delta) {
                 *s += d;
             }
             self.restore()?;
@@ -219,6 +242,7 @@ impl<S: CoSimSlave> Master<S> {
             // Refresh the matrix when the last Newton iteration did not gain a factor of ten.
             refresh = a.residual / a.tolerance > 0.1 * ratio;
         }
+        self.source = Source::Predicted;
         if a.converged {
             self.plan.run(&mut self.slaves, false)?;
         }

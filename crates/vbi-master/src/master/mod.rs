@@ -450,7 +450,7 @@ impl<S: CoSimSlave> Master<S> {
     /// [`History::defect`]; an explicit step is measured at its ends only).
     #[inline]
     fn defect(&self, ci: usize, iv: &Interval) -> f64 {
-        let implicit = matches!(self.opts.coupling, Coupling::Iterative | Coupling::IqnIls);
+        let implicit = self.opts.coupling != Coupling::Explicit;
         let yn = self.plan.source_value(ci);
         let interior = implicit && !iv.restart;
         self.history.defect(ci, &self.sent(ci), yn, iv.tn, interior)
@@ -489,7 +489,7 @@ impl<S: CoSimSlave> Master<S> {
             );
             self.energy.account(h, sent, before, after);
         }
-        let implicit = matches!(self.opts.coupling, Coupling::Iterative | Coupling::IqnIls);
+        let implicit = self.opts.coupling != Coupling::Explicit;
         if implicit && !iv.restart {
             for ci in 0..self.topo.conns.len() {
                 let e = self.defect(ci, iv);
