@@ -205,7 +205,7 @@ pub fn interface_of(
 }
 
 /// The monolithic reference at the times of `res`: on its grid (a fixed step), or, for an
-/// adaptive run, on a fine grid (at most 50 µs and the run's smallest step) interpolated to the
+/// adaptive run, on a fine grid (at most 50 µs and the run's first step) interpolated to the
 /// accepted times by cubic Lagrange polynomials through four reference points on the same side
 /// of every restart time (`breaks`); interpolation error about (ω Δt)⁴/200 of a component of
 /// frequency ω, below 1e-7 for the contact modes near 160 Hz.
@@ -223,7 +223,7 @@ pub fn reference_at(
         return reference_for(sc, kind, &res.grid, bridge);
     }
     let span = res.grid.t_end() - res.grid.t0;
-    let dt = 5e-5_f64.min(res.stats.h_min.max(1e-7));
+    let dt = 5e-5_f64.min(res.grid.dt);
     let fine = Grid::new(res.grid.t0, res.grid.t_end(), span / (span / dt).ceil())?;
     let r = reference_for(sc, kind, &fine, bridge)?;
     let rows = (res.times.iter())

@@ -285,6 +285,10 @@ fn the_step_size_plot_ignores_infinite_errors() {
         on_span: Comparison::default(),
         order: None,
         order_on_span: None,
+        coupling: Default::default(),
+        adaptive: None,
+        cost: Default::default(),
+        failure: None,
     };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("step_size.svg");

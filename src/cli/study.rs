@@ -1,15 +1,17 @@
 //! `vbi study step-size`: co-simulation error against the monolithic solution over a range of macro
-//! steps, per algorithm and extrapolation order; table, CSV, SVG plot, progress bar.
+//! steps, per coupling scheme, algorithm and extrapolation order (and adaptive runs); table, CSV,
+//! SVG plots (error vs H, Pareto error vs cost), the largest stable H, progress bar.
 
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 
 use super::cosim::{AlgorithmArg, SystemArgs};
+use super::coupling::CouplingArg;
 use super::ScenarioArgs;
 use crate::error::{Error, Result};
-use crate::master::Algorithm;
 use crate::simulate::VehicleKind;
+use crate::study::{Scheme, StudyOptions};
 
 #[derive(Args, Debug)]
 pub struct StudyArgs {
@@ -44,6 +46,25 @@ pub struct StepSizeArgs {
     /// Extrapolation orders to study.
     #[arg(long, value_delimiter = ',', default_values_t = [0u8, 1, 2], value_parser = clap::value_parser!(u8).range(0..=2))]
     pub extrapolations: Vec<u8>,
+    /// Coupling schemes to study (each with every algorithm and order).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [CouplingArg::Explicit, CouplingArg::Iterative, CouplingArg::IqnIls, CouplingArg::Jacobian])]
+    pub couplings: Vec<CouplingArg>,
+    /// Also run each scheme with the adaptive macro step at these tolerances (its first step
+    /// the largest H), e.g. `1e-3,1e-4`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "TOL",
+        allow_negative_numbers = true
+    )]
+    pub adaptive_tols: Vec<f64>,
+    /// Tolerance of the coupling iterations, relative to each connection's scale.
+    #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
+    pub tol: f64,
+    /// Most evaluations of a macro step by the iterative schemes (a step that does not converge
+    /// fails its run, reported in the table).
+    #[arg(long, default_value_t = 50, value_parser = super::count_parser)]
+    pub max_iter: usize,
     /// Measure the errors every this many seconds (a multiple of every H; default: at every macro
     /// step of each H), as fmpy's output_interval: the same instants for every H.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
@@ -107,32 +128,44 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
         )
     })?;
     let (spec, notes) = (setup.spec, setup.notes);
-    let schemes: Vec<(Algorithm, usize)> = a
-        .algorithms
-        .iter()
-        .flat_map(|&al| {
-            a.extrapolations
-                .iter()
-                .map(move |&p| (al.into(), p as usize))
-        })
-        .collect();
+    for (f, t) in std::iter::once(("--tol", a.tol))
+        .chain(a.adaptive_tols.iter().map(|&t| ("--adaptive-tols", t)))
+    {
+        if !(t.is_finite() && t > 0.0 && t < 1.0) {
+            return Err(Error::param(f, format!("must be in (0, 1), got {t}")));
+        }
+    }
+    let mut schemes = Vec::new();
+    for adaptive in std::iter::once(None).chain(a.adaptive_tols.iter().map(|&t| Some(t))) {
+        for &c in &a.couplings {
+            for &al in &a.algorithms {
+                for &p in &a.extrapolations {
+                    schemes.push(Scheme {
+                        coupling: c.into(),
+                        algorithm: al.into(),
+                        extrapolation: p as usize,
+                        adaptive,
+                    });
+                }
+            }
+        }
+    }
     std::fs::create_dir_all(&a.out_dir)
         .map_err(|e| Error::io(format!("cannot create {}", a.out_dir.display()), e))?;
-    let total = (steps.len() * schemes.len()) as u64;
+    let n_fixed = schemes.iter().filter(|s| s.adaptive.is_none()).count();
+    let total = (steps.len() * n_fixed + schemes.len() - n_fixed) as u64;
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} co-simulations {elapsed}")
             .map_err(|e| Error::Msg(e.to_string()))?,
     );
-    let rows = crate::study::run(
-        &case,
-        &spec,
-        &steps,
-        &schemes,
-        Some(setup.t_end),
-        a.output_interval,
-        || bar.inc(1),
-    );
+    let o = StudyOptions {
+        t_end: Some(setup.t_end),
+        output_interval: a.output_interval,
+        tol: a.tol,
+        max_iter: a.max_iter,
+    };
+    let rows = crate::study::run_schemes(&case, &spec, &steps, &schemes, &o, || bar.inc(1));
     bar.finish_and_clear();
     let rows = rows?;
     println!(
@@ -152,12 +185,48 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
             spec.restart_times
         );
     }
-    println!("  rel = max(err w_mid / peak w_mid, err u / peak u); \"span\" = while the vehicle is on the span");
+    println!("  rel = max(err w_mid / peak w_mid, err u / peak u); \"span\" = while the vehicle is on the span; est = the master's error estimate");
+    println!("  peak w % / peak F % = error of the peak of w_mid / of the contact force; iter = coupled evaluations per step");
     print!("{}", crate::study::table(&rows));
+    print_stability(&rows);
+    print_pareto(&rows);
     let csv = a.out_dir.join("step_size.csv");
     let svg = a.out_dir.join("step_size.svg");
+    let pareto = a.out_dir.join("step_size_pareto.svg");
     crate::study::write_csv(&rows, &csv)?;
     crate::study::write_svg(&rows, &svg)?;
-    println!("wrote {} and {}", csv.display(), svg.display());
+    crate::study::write_pareto_svg(&rows, &pareto)?;
+    println!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        svg.display(),
+        pareto.display()
+    );
     Ok(())
+}
+
+/// The largest stable H of each scheme (stable: finished, finite, error below the peak).
+fn print_stability(rows: &[crate::study::StudyRow]) {
+    println!("  largest stable H per scheme (stable: finished, finite, rel < 1):");
+    let ms = |h: Option<f64>| h.map_or("-".to_string(), |h| format!("{:.4} ms", h * 1e3));
+    for (label, ok, bad) in crate::study::stability(rows) {
+        println!(
+            "    {label:<34} largest stable {:>11}, smallest unstable {:>11}",
+            ms(ok),
+            ms(bad)
+        );
+    }
+}
+
+/// The Pareto fronts of error against FMU calls and against wall time.
+fn print_pareto(rows: &[crate::study::StudyRow]) {
+    let front = |name: &str, cost: fn(&crate::study::StudyRow) -> f64| {
+        let f = crate::study::pareto(rows, cost);
+        let items: Vec<String> = (f.iter())
+            .map(|r| format!("{} @ {:.4} ms ({:.2e})", r.scheme(), r.h * 1e3, r.all.rel()))
+            .collect();
+        println!("  Pareto front, error vs {name}: {}", items.join("; "));
+    };
+    front("FMU calls", |r| r.cost.fmi_calls as f64);
+    front("wall time", |r| r.cost.seconds);
 }
