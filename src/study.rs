@@ -188,6 +188,7 @@ pub fn scheme_options(
         algorithm: s.algorithm,
         extrapolation: s.extrapolation,
         coupling: s.coupling,
+        estimate: true,
         ..Default::default()
     };
     let (bonds, nominal) = interface_of(spec, Some(&case.scenario), case.kind);

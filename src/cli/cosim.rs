@@ -210,7 +210,9 @@ pub struct CosimArgs {
     /// step), as fmpy's output_interval.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub output_interval: Option<f64>,
-    /// Skip the comparison with the monolithic RK45 solution.
+    /// Skip the comparison with the monolithic RK45 solution (explicit fixed-step runs then also
+    /// skip their error estimate and energy residual: the stepping loop costs what a plain
+    /// master's does).
     #[arg(long)]
     pub no_compare: bool,
     #[command(flatten)]
@@ -263,7 +265,14 @@ pub fn run(a: CosimArgs) -> Result<()> {
     let case = setup.case.as_ref().ok();
     let case_kind = case.map_or(kind, |c| c.kind);
     let spec_sc = case.map(|c| &c.scenario);
-    (a.coupling).apply(&mut opts, &setup.spec, spec_sc, case_kind, grid.dt)?;
+    (a.coupling).apply(
+        &mut opts,
+        &setup.spec,
+        spec_sc,
+        case_kind,
+        grid.dt,
+        a.no_compare,
+    )?;
     print_header(&setup, &opts, &grid);
     for n in setup
         .notes

@@ -161,6 +161,8 @@ impl CouplingArgs {
 
     /// Puts the scheme into `opts` for `spec` (its power bonds and, with the scenario `sc` of
     /// its monolithic counterpart, its connections' nominal magnitudes); `h0` is the macro step.
+    /// With `diagnostics_off` (--no-compare) the explicit fixed-step path tracks neither its
+    /// error estimate nor the energy residual (NEPCE excepted).
     pub fn apply(
         &self,
         opts: &mut MasterOptions,
@@ -168,6 +170,7 @@ impl CouplingArgs {
         sc: Option<&Scenario>,
         kind: VehicleKind,
         h0: f64,
+        diagnostics_off: bool,
     ) -> Result<()> {
         self.check()?;
         opts.coupling = self.coupling.into();
@@ -184,7 +187,13 @@ impl CouplingArgs {
         it.reuse = self.reuse.unwrap_or(it.reuse);
         let (bonds, nominal) = interface_of(spec, sc, kind);
         it.nominal = nominal;
-        opts.power_bonds = bonds;
+        // The explicit fixed-step path tracks its estimate and energy unless the run is only
+        // timed (--no-compare): then it costs what a plain master does.
+        let track = !(diagnostics_off && self.coupling == CouplingArg::Explicit && !self.adaptive);
+        if track || self.nepce {
+            opts.power_bonds = bonds;
+        }
+        opts.estimate = track;
         opts.nepce = self.nepce;
         if self.adaptive {
             let mut a = AdaptiveOptions::new(self.tol.unwrap_or(ADAPTIVE_TOL), h0);
@@ -255,10 +264,13 @@ pub fn print_summary(res: &CosimResult, opts: &MasterOptions) {
         },
         res.loop_seconds * 1e3
     );
-    println!(
-        "  estimated error {:.3e} (largest local interface defect over its connection's scale)",
-        s.estimate
-    );
+    match s.estimate.is_nan() {
+        true => println!("  estimated error and energy residual not tracked (--no-compare)"),
+        false => println!(
+            "  estimated error {:.3e} (largest local interface defect over its connection's scale)",
+            s.estimate
+        ),
+    }
     for (name, e) in &res.energy {
         println!(
             "  energy residual {name}: {:.3e} J of {:.3e} J transferred ({})",

@@ -20,7 +20,6 @@
 //! the limit leaves stays in ΔE for later steps). The offset's own energy shows in the next
 //! residual, so the correction corrects itself.
 
-use super::inputs::InputPoly;
 use super::PowerBond;
 
 /// The energy balance of one power bond over a run.
@@ -69,25 +68,19 @@ impl Energy {
         &self.sums
     }
 
-    /// Accounts an accepted step of length `h`: `sent(ci)` is the input polynomial connection ci
-    /// delivered over the step, `before(ci)` / `after(ci)` its source's value at the two ends.
+    /// Accounts an accepted step of length `h`: `ends(ci)` is, for connection ci, its source's
+    /// value at the two ends of the step and the value its input polynomial delivered at the
+    /// two ends, `(before, after, sent(0), sent(h))`.
     #[inline]
-    pub fn account(
-        &mut self,
-        h: f64,
-        sent: impl Fn(usize) -> InputPoly,
-        before: impl Fn(usize) -> f64,
-        after: impl Fn(usize) -> f64,
-    ) {
-        for (k, b) in self.bonds.iter().enumerate() {
-            let (e, f) = (sent(b.effort), sent(b.flow));
-            let e_in = 0.5 * h * (e.value(0.0) * before(b.flow) + e.value(h) * after(b.flow));
-            let e_out = 0.5 * h * (before(b.effort) * f.value(0.0) + after(b.effort) * f.value(h));
-            let s = &mut self.sums[k];
+    pub fn account(&mut self, h: f64, ends: impl Fn(usize) -> [f64; 4]) {
+        for ((b, s), last) in self.bonds.iter().zip(&mut self.sums).zip(&mut self.last) {
+            let ([eb, ea, e0, eh], [fb, fa, f0, fh]) = (ends(b.effort), ends(b.flow));
+            let e_in = 0.5 * h * (e0 * fb + eh * fa);
+            let e_out = 0.5 * h * (eb * f0 + ea * fh);
             s.residual += e_in - e_out;
             s.transferred += e_out.abs();
             s.work += e_out;
-            self.last[k] = s.residual;
+            *last = s.residual;
         }
     }
 

@@ -304,7 +304,8 @@ impl<S: CoSimSlave> Master<S> {
         &self.topo.names
     }
     /// Statistics of the run so far (FMI calls counted by the slaves since the master was made;
-    /// the estimate relative to each connection's scale now).
+    /// the estimate relative to each connection's scale now; NaN when not tracked, see
+    /// [`MasterOptions::estimate`]).
     pub fn stats(&self) -> Stats {
         let (calls, steps) = total_calls(&self.slaves);
         let mut s = match self.fast {
@@ -313,7 +314,10 @@ impl<S: CoSimSlave> Master<S> {
         };
         s.fmi_calls = calls - self.calls_at_start.0;
         s.fmi_steps = steps - self.calls_at_start.1;
-        s.estimate = self.scales.relative_defect();
+        s.estimate = match self.fast && !self.opts.estimate && !self.opts.nepce {
+            true => f64::NAN,
+            false => self.scales.relative_defect(),
+        };
         s
     }
 
@@ -480,14 +484,15 @@ impl<S: CoSimSlave> Master<S> {
             self.stats.accept(h, iters, iv.restart);
         }
         if !self.energy.is_empty() {
-            let (plan, history, inputs, topo) =
-                (&self.plan, &self.history, &self.inputs, &self.topo);
-            let (sent, before, after) = (
-                |ci| sent(inputs, topo, history, ci),
-                |ci| history.newest(ci),
-                |ci| plan.source_value(ci),
-            );
-            self.energy.account(h, sent, before, after);
+            let (values, places) = self.plan.source_places();
+            let (polys, sends, history) = (&self.inputs.poly, &self.dst_sends, &self.history);
+            self.energy.account(h, |ci| {
+                let (before, after) = (history.newest(ci), values[places[ci]]);
+                match sends[ci] {
+                    true => [before, after, polys[ci].u0, polys[ci].value(h)],
+                    false => [before, after, before, before],
+                }
+            });
         }
         let implicit = self.opts.coupling != Coupling::Explicit;
         if implicit && !iv.restart {
@@ -496,8 +501,30 @@ impl<S: CoSimSlave> Master<S> {
                 self.scales.accept(ci, 0.0, e);
             }
         }
-        // Explicit: the defect at the ends of the step (see `History::defect`).
+        // Explicit: the defect at the ends of the step (see `History::defect`), if asked for.
         let explicit = !implicit && !iv.restart;
+        if self.fast && !self.opts.estimate && !self.opts.nepce {
+            let (plan, history, recorder, slaves) = (
+                &mut self.plan,
+                &mut self.history,
+                &mut self.recorder,
+                &mut self.slaves,
+            );
+            commit(
+                plan,
+                history,
+                recorder,
+                slaves,
+                iv.tn,
+                iv.restart,
+                iv.row,
+                |_, _, _| {},
+            )?;
+            if self.output_derivatives {
+                self.history.fetch_output_derivatives(&mut self.slaves)?;
+            }
+            return Ok(());
+        }
         let (scales, polys, sends) = (&mut self.scales, &self.inputs.poly, &self.dst_sends);
         let track = |ci: usize, y0: f64, yn: f64| {
             let e = match (explicit, sends[ci]) {

@@ -169,6 +169,10 @@ pub struct MasterOptions {
     /// Feed each bond's energy residual back into its effort in the next step (NEPCE-style;
     /// explicit coupling only).
     pub nepce: bool,
+    /// Track the local error estimate ([`super::Stats::estimate`]) on the explicit fixed-step
+    /// path as well (the other schemes and NEPCE always do: they need it). Off, that path costs what a
+    /// plain master's does (about 3 % of a macro step's instructions).
+    pub estimate: bool,
 }
 
 impl Default for MasterOptions {
@@ -185,6 +189,7 @@ impl Default for MasterOptions {
             adaptive: None,
             power_bonds: Vec::new(),
             nepce: false,
+            estimate: false,
         }
     }
 }
