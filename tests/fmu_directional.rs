@@ -180,6 +180,47 @@ fn vehicle_step_response_matches_central_differences() {
 }
 
 #[test]
+fn wheel_vehicle_step_response_matches_central_differences() {
+    // DESIGN.md §1's wheel (m_w = 2200 kg, k_h = 2.29e9 N/m) pressed on the track by gravity:
+    // in contact over every step (F stays near (M + m_w) g), where the model is linear.
+    let mut i = instance("Vehicle.fmu", &[("m_w", 2200.0), ("k_h", 2.29e9)]);
+    let (w, v) = (
+        i.real_vr("contact.w").unwrap(),
+        i.real_vr("contact.v").unwrap(),
+    );
+    let inputs = |k: usize| {
+        let s = (k as f64 * 0.3).sin();
+        vec![
+            In {
+                vr: w,
+                value: 2e-5 * s,
+                d1: Some(1e-4),
+                d2: Some(-0.1),
+            },
+            In {
+                vr: v,
+                value: 1e-3 * s,
+                d1: None,
+                d2: None,
+            },
+        ]
+    };
+    let t = warm(&mut i, 7, 1e-3, inputs);
+    for h in [1e-4, 1e-3, 2e-3, 0.01] {
+        let n = check_step(
+            &mut i,
+            t,
+            h,
+            &inputs(7),
+            &[1e-8, 1e-5],
+            &format!("wheel h = {h}"),
+        );
+        // F, u, ud, a, z, zd respond to contact.w.
+        assert!(n >= 6, "only {n} non-zero derivatives");
+    }
+}
+
+#[test]
 fn bridge_step_response_matches_central_differences() {
     for (file, n_modes) in [
         ("Bridge.fmu", 1.0),
