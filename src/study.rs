@@ -235,6 +235,7 @@ pub fn run_schemes(
             let opts = scheme_options(s, spec, case, o, grid.dt);
             let run = run_system(spec, grid, &opts);
             let mut row = measure(s, run, &r, case, on, stride);
+            row.h = grid.dt;
             let prev = rows.iter().rev().find(|x| x.scheme_of() == *s);
             if let Some(x) = prev.filter(|x| x.stable() && row.stable()) {
                 let order_of = |a: f64, b: f64| {
@@ -259,7 +260,11 @@ pub fn run_schemes(
                 row.h = (grid.t_end() - grid.t0) / row.cost.steps.max(1) as f64;
                 row
             }
-            Err(_) => measure(s, run, &TimeSeries::default(), case, on, 1),
+            Err(_) => {
+                let mut row = measure(s, run, &TimeSeries::default(), case, on, 1);
+                row.h = grid.dt;
+                row
+            }
         };
         rows.push(row);
         tick();

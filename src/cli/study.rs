@@ -139,6 +139,10 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
     for adaptive in std::iter::once(None).chain(a.adaptive_tols.iter().map(|&t| Some(t))) {
         for &c in &a.couplings {
             for &al in &a.algorithms {
+                // The Jacobian scheme steps every component from the same point (Jacobi).
+                if c == CouplingArg::Jacobian && al == AlgorithmArg::GaussSeidel {
+                    continue;
+                }
                 for &p in &a.extrapolations {
                     schemes.push(Scheme {
                         coupling: c.into(),
