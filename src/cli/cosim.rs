@@ -196,9 +196,10 @@ pub struct CosimArgs {
     )]
     pub macro_step: f64,
     /// Input extrapolation order (0 = hold, 1 = linear, 2 = quadratic), sent to the FMUs as input
-    /// derivatives.
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=2))]
-    pub extrapolation: u8,
+    /// derivatives; for the iterated schemes the order of the interpolation through the step's
+    /// end values [default: 0 for --coupling explicit, 2 for the others]
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=2))]
+    pub extrapolation: Option<u8>,
     /// Take extrapolation derivatives from fmi2GetRealOutputDerivatives where the source FMU
     /// provides them, for outputs that depend on no input (the others use past values).
     #[arg(long)]
@@ -258,7 +259,9 @@ pub fn run(a: CosimArgs) -> Result<()> {
     }
     let mut opts = MasterOptions {
         algorithm: a.algorithm.into(),
-        extrapolation: a.extrapolation as usize,
+        extrapolation: a
+            .extrapolation
+            .map_or(a.coupling.default_order(), usize::from),
         output_derivatives: a.output_derivatives,
         ..Default::default()
     };

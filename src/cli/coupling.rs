@@ -92,6 +92,16 @@ pub struct CouplingArgs {
 }
 
 impl CouplingArgs {
+    /// The extrapolation / interpolation order when --extrapolation is not given: 0 (hold) for
+    /// explicit coupling, 2 for the iterated schemes (a held end value is implicit Euler's
+    /// first order, and with a stiff contact it lets the wheel bounce).
+    pub fn default_order(&self) -> usize {
+        match self.coupling {
+            CouplingArg::Explicit => 0,
+            _ => 2,
+        }
+    }
+
     /// Flags that do not apply to the chosen scheme are errors, not silently ignored.
     fn check(&self) -> Result<()> {
         let c = self.coupling;
