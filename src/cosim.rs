@@ -34,6 +34,8 @@ pub struct CosimResult {
     pub stats: Stats,
     /// The energy balance of each power bond, with its connections' names.
     pub energy: Vec<(String, BondEnergy)>,
+    /// The FMUs' warnings (`[instance] message`, a loss of wheel–rail contact), in order.
+    pub warnings: Vec<String>,
     /// The losses of contact each component with a wheel reported at the end (its outputs
     /// `lift_off_count` and `airborne_time`).
     pub contact_losses: Vec<WheelReport>,
@@ -72,8 +74,8 @@ impl CosimResult {
             .collect();
         Some(TimeSeries {
             rows,
-            modal: Vec::new(),
             wheel: z.is_some(),
+            ..Default::default()
         })
     }
 
@@ -155,6 +157,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         })
         .collect();
     let stats = m.stats();
+    let mut warnings = Vec::new();
     let mut contact_losses = Vec::new();
     for s in m.slaves_mut() {
         if s.description().variable("lift_off_count").is_some() {
@@ -165,6 +168,12 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
             });
         }
         s.terminate()?;
+        warnings.extend(
+            s.log_records()
+                .into_iter()
+                .filter(|r| r.category == "logStatusWarning")
+                .map(|r| format!("[{}] {}", r.instance, r.message)),
+        );
     }
     Ok(CosimResult {
         grid,
@@ -175,6 +184,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         loop_seconds,
         stats,
         energy,
+        warnings,
         contact_losses,
     })
 }
@@ -250,19 +260,37 @@ pub fn reference_at(
     let dt = 5e-5_f64.min(res.grid.dt);
     let fine = Grid::new(res.grid.t0, res.grid.t_end(), span / (span / dt).ceil())?;
     let r = reference_for(sc, kind, &fine, bridge)?;
-    let rows = (res.times.iter())
-        .map(|&t| interpolate(&r.rows, &fine, t, breaks))
-        .collect();
+    let ne = r.extra_names.len();
+    let mut extra = Vec::with_capacity(ne * res.times.len());
+    let mut rows = Vec::with_capacity(res.times.len());
+    for &t in &res.times {
+        let (lo, w) = lagrange4(&fine, r.rows.len(), t, breaks);
+        let mix = |f: &dyn Fn(usize) -> f64| (0..4).map(|k| w[k] * f(lo + k)).sum::<f64>();
+        let at = |f: fn(&Outputs) -> f64| mix(&|i| f(&r.rows[i]));
+        rows.push(Outputs {
+            t,
+            w_mid: at(|r| r.w_mid),
+            a_mid: at(|r| r.a_mid),
+            u: at(|r| r.u),
+            force: at(|r| r.force),
+            x: at(|r| r.x),
+            w_contact: at(|r| r.w_contact),
+            z: at(|r| r.z),
+        });
+        extra.extend((0..ne).map(|j| mix(&|i| r.extra[i * ne + j])));
+    }
     Ok(TimeSeries {
         rows,
         modal: Vec::new(),
+        extra_names: r.extra_names.clone(),
+        extra,
         wheel: r.wheel,
     })
 }
 
-/// The rows of `rows` (on `grid`) interpolated at `t` (see [`reference_at`]).
-fn interpolate(rows: &[Outputs], grid: &Grid, t: f64, breaks: &[f64]) -> Outputs {
-    let n = rows.len();
+/// The first of four points of `grid` (`n` of them) and their cubic Lagrange weights at `t`
+/// (see [`reference_at`]).
+fn lagrange4(grid: &Grid, n: usize, t: f64, breaks: &[f64]) -> (usize, [f64; 4]) {
     let i = (((t - grid.t0) / grid.dt).floor().max(0.0) as usize).min(n.saturating_sub(2));
     // Four points i-1..=i+2, moved so that none lies across a break from t.
     let mut lo = i.saturating_sub(1).min(n.saturating_sub(4));
@@ -278,23 +306,13 @@ fn interpolate(rows: &[Outputs], grid: &Grid, t: f64, breaks: &[f64]) -> Outputs
         }
     }
     let ts: [f64; 4] = std::array::from_fn(|k| grid.t(lo + k));
-    let w: [f64; 4] = std::array::from_fn(|k| {
+    let w = std::array::from_fn(|k| {
         (0..4)
             .filter(|&j| j != k)
             .map(|j| (t - ts[j]) / (ts[k] - ts[j]))
             .product()
     });
-    let mix = |f: fn(&Outputs) -> f64| (0..4).map(|k| w[k] * f(&rows[lo + k])).sum::<f64>();
-    Outputs {
-        t,
-        w_mid: mix(|r| r.w_mid),
-        a_mid: mix(|r| r.a_mid),
-        u: mix(|r| r.u),
-        force: mix(|r| r.force),
-        x: mix(|r| r.x),
-        w_contact: mix(|r| r.w_contact),
-        z: mix(|r| r.z),
-    }
+    (lo, w)
 }
 
 /// The macro-step grid of a scenario: 0 … t_end (default: exit time + 2 s) in n equal steps of
@@ -535,7 +553,7 @@ pub fn builtin_system(
     vehicle_fmu: Option<&Path>,
     t_end: f64,
 ) -> Result<(SystemSpec, Vec<String>)> {
-    if vehicle_fmu.is_some() && kind == VehicleKind::Force {
+    if vehicle_fmu.is_some() && kind != VehicleKind::Oscillator {
         return Err(Error::param(
             "--vehicle-fmu",
             "needs --vehicle oscillator (it replaces Vehicle.fmu)",
@@ -548,6 +566,9 @@ pub fn builtin_system(
         ));
     }
     let dir = fmu_dir(fmu_dir_arg)?;
+    if kind == VehicleKind::RailCar {
+        ensure_bridge(&dir, 4 * sc.cars, fmu_dir_arg.is_some())?;
+    }
     let mut spec = match &sc.train {
         None => crate::systems::bridge_vehicle(sc, kind, &dir, vehicle_fmu),
         Some(t) => {
@@ -638,7 +659,7 @@ impl ReferenceCase {
             kind,
             bridge,
             w_column: "w_mid".into(),
-            u_column: (kind == VehicleKind::Oscillator).then(|| "u".into()),
+            u_column: (kind != VehicleKind::Force).then(|| "u".into()),
         }
     }
 }
@@ -648,16 +669,19 @@ impl ReferenceCase {
 /// there is none. Parameters not given are the FMUs' defaults, the seed's case.
 pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, String> {
     use crate::fmi2::{BRIDGE_GUID, MOVING_FORCE_GUID, VEHICLE_GUID};
+    let mut guids = Vec::new();
+    for c in &spec.components {
+        let fmu = crate::importer::Fmu::open(&c.fmu).map_err(|e| e.to_string())?;
+        guids.push(fmu.description().guid.clone());
+    }
+    if guids.iter().any(|g| g == crate::fmi2::RAILCAR_GUID) {
+        return crate::railcar_case::reference_case(spec, &guids);
+    }
     if spec.components.len() != 2 {
         return Err(format!(
             "it has {} components, not a Bridge and a vehicle",
             spec.components.len()
         ));
-    }
-    let mut guids = Vec::new();
-    for c in &spec.components {
-        let fmu = crate::importer::Fmu::open(&c.fmu).map_err(|e| e.to_string())?;
-        guids.push(fmu.description().guid.clone());
     }
     let b = guids
         .iter()
@@ -697,37 +721,7 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
         return Err("its connections are not the Bridge-vehicle coupling of the contract".into());
     }
     let mut sc = Scenario::default();
-    let mut bridge = BridgeKind::Modal;
-    for (k, &x) in spec.components[b]
-        .parameters
-        .iter()
-        .chain(&spec.components[b].optional_parameters)
-    {
-        let p = &mut sc.bridge;
-        match k.as_str() {
-            "L" => p.length = x,
-            "E" => p.youngs_modulus = x,
-            "I" => p.second_moment = x,
-            "m" => p.mass_per_length = x,
-            "c" => p.damping = x,
-            "zeta" if x > 0.0 => p.zeta = Some(x),
-            "f1" if x > 0.0 => p.f1 = Some(x),
-            "zeta" | "f1" => {}
-            "n_modes" => p.n_modes = x as usize,
-            "n_elements" if x >= 2.0 => {
-                bridge = BridgeKind::Fe(crate::physics::FeOptions {
-                    elements: x as usize,
-                    ..Default::default()
-                })
-            }
-            "n_elements" => {}
-            other => {
-                return Err(format!(
-                    "the Bridge parameter `{other}` has no monolithic counterpart"
-                ))
-            }
-        }
-    }
+    let bridge = bridge_case(&mut sc, &spec.components[b])?;
     for (k, &x) in spec.components[v]
         .parameters
         .iter()
@@ -762,7 +756,7 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
     let w_column = col(format!("{bn}.midspan.w")).ok_or("it records no midspan.w of the Bridge")?;
     let u_column = match kind {
         VehicleKind::Oscillator => col(format!("{vn}.u")),
-        VehicleKind::Force => None,
+        VehicleKind::Force | VehicleKind::RailCar => None,
     };
     Ok(ReferenceCase {
         scenario: sc,
@@ -773,29 +767,75 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
     })
 }
 
+/// Sets the bridge of `sc` from the parameters of a vbi-cosim Bridge component; returns the
+/// bridge model (FE when `n_elements` >= 2), or which parameter has no monolithic counterpart.
+pub fn bridge_case(
+    sc: &mut Scenario,
+    c: &crate::master::system::ComponentSpec,
+) -> std::result::Result<BridgeKind, String> {
+    let mut bridge = BridgeKind::Modal;
+    for (k, &x) in c.parameters.iter().chain(&c.optional_parameters) {
+        let p = &mut sc.bridge;
+        match k.as_str() {
+            "L" => p.length = x,
+            "E" => p.youngs_modulus = x,
+            "I" => p.second_moment = x,
+            "m" => p.mass_per_length = x,
+            "c" => p.damping = x,
+            "zeta" if x > 0.0 => p.zeta = Some(x),
+            "f1" if x > 0.0 => p.f1 = Some(x),
+            "zeta" | "f1" => {}
+            "n_modes" => p.n_modes = x as usize,
+            "n_elements" if x >= 2.0 => {
+                bridge = BridgeKind::Fe(crate::physics::FeOptions {
+                    elements: x as usize,
+                    ..Default::default()
+                })
+            }
+            "n_elements" => {}
+            other => {
+                return Err(format!(
+                    "the Bridge parameter `{other}` has no monolithic counterpart"
+                ))
+            }
+        }
+    }
+    Ok(bridge)
+}
+
 /// The Bridge FMU with `k` contacts in the FMU folder `dir`: `Bridge.fmu` for one, else
 /// `Bridge<k>.fmu`, built there (next to the others, moved in whole) when missing or older than
 /// the library; in a folder the user gave (`user_dir`) a missing one is an error saying how to
 /// build it.
 pub fn bridge_fmu(dir: &Path, k: usize, user_dir: bool) -> Result<PathBuf> {
-    let kind = crate::fmi2::ModelKind::Bridge(
-        crate::fmi2::instance::Contacts::new(k).map_err(|_| {
-            Error::param(
-                "--train",
-                format!(
-                    "has {k} axles; the Bridge FMU takes at most {} contacts (the monolithic `vbi simulate --train` takes any number)",
-                    crate::fmi2::bridge::MAX_CONTACTS
-                ),
-            )
-        })?,
-    );
+    let c = crate::fmi2::instance::Contacts::new(k).map_err(|_| {
+        Error::param(
+            "--train",
+            format!(
+                "has {k} axles; the Bridge FMU takes at most {} contacts (the monolithic `vbi simulate --train` takes any number)",
+                crate::fmi2::bridge::MAX_CONTACTS
+            ),
+        )
+    })?;
+    cached_bridge(dir, c, user_dir, &format!(" for the train's {k} axles"))
+}
+
+/// The Bridge with `c` contacts in `dir` (see [`bridge_fmu`]); `purpose` ends the error message.
+fn cached_bridge(
+    dir: &Path,
+    c: crate::fmi2::instance::Contacts,
+    user_dir: bool,
+    purpose: &str,
+) -> Result<PathBuf> {
+    let kind = crate::fmi2::ModelKind::Bridge(c);
+    let k = c.get();
     let path = dir.join(format!("{}.fmu", kind.file_stem()));
     if user_dir {
         if !path.is_file() {
             return Err(Error::param(
                 "--fmu-dir",
                 format!(
-                    "{} has no {} for the train's {k} axles; build it with `vbi fmu build --contacts {k} --out {}`",
+                    "{} has no {}.fmu{purpose}; build it with `vbi fmu build --contacts {k} --out {}`",
                     dir.display(),
                     kind.file_stem(),
                     dir.display()
@@ -809,6 +849,7 @@ pub fn bridge_fmu(dir: &Path, k: usize, user_dir: bool) -> Result<PathBuf> {
     if matches!((modified(&path), modified(&so)), (Some(a), Some(b)) if a >= b) {
         return Ok(path);
     }
+    // Written next to the cache and moved in, so that a concurrent run never sees half a file.
     let tmp = dir.with_file_name(format!("vbi-fmu-cache.tmp-{}-{k}", std::process::id()));
     let built = crate::fmu_build::build_fmus_of(&[kind], &tmp)?;
     for p in built {
@@ -819,7 +860,7 @@ pub fn bridge_fmu(dir: &Path, k: usize, user_dir: bool) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// The FMU folder: `dir` if given (must hold the three FMUs), else a cache next to the cdylib,
+/// The FMU folder: `dir` if given (must hold the FMUs), else a cache next to the cdylib,
 /// rebuilt with [`crate::fmu_build::build_fmus`] when older than the library.
 pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
     if let Some(d) = dir {
@@ -828,14 +869,19 @@ pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
     let so = crate::fmu_build::find_cdylib()?;
     let cache = so.parent().unwrap_or(Path::new(".")).join("vbi-fmu-cache");
     let so_time = std::fs::metadata(&so).and_then(|m| m.modified()).ok();
-    let fresh = ["Bridge.fmu", "Vehicle.fmu", "MovingForce.fmu"]
-        .iter()
-        .all(|f| {
-            let t = std::fs::metadata(cache.join(f))
-                .and_then(|m| m.modified())
-                .ok();
-            matches!((t, so_time), (Some(a), Some(b)) if a >= b)
-        });
+    let fresh = [
+        "Bridge.fmu",
+        "Vehicle.fmu",
+        "MovingForce.fmu",
+        "RailCar.fmu",
+    ]
+    .iter()
+    .all(|f| {
+        let t = std::fs::metadata(cache.join(f))
+            .and_then(|m| m.modified())
+            .ok();
+        matches!((t, so_time), (Some(a), Some(b)) if a >= b)
+    });
     if !fresh {
         // Build next to the cache and move the files in, so that a concurrent run never sees a
         // half-written FMU.
@@ -851,4 +897,35 @@ pub fn fmu_dir(dir: Option<&Path>) -> Result<PathBuf> {
         let _ = std::fs::remove_dir_all(&tmp);
     }
     Ok(cache)
+}
+
+/// The Bridge for a train of `cars` RailCars (4 contacts per car) in `dir`, as
+/// [`bridge_fmu`]; too many cars is an error naming `--cars`.
+pub fn ensure_bridge(dir: &Path, contacts: usize, user: bool) -> Result<PathBuf> {
+    let c = crate::fmi2::instance::Contacts::new(contacts).map_err(|_| {
+        Error::param(
+            "--cars",
+            format!(
+                "needs a Bridge with 4 contacts per car, at most {} contacts: {contacts} is too many (at most 16 cars in a co-simulation)",
+                crate::fmi2::bridge::MAX_CONTACTS
+            ),
+        )
+    })?;
+    cached_bridge(dir, c, user, "")
+}
+
+/// Lift-offs a co-simulation of RailCars recorded (the last value of every `lift_offs` column,
+/// summed) and the first grid time at which one had happened, if any.
+pub fn recorded_lift_offs(res: &CosimResult) -> (usize, Option<f64>) {
+    let mut total = 0.0;
+    let mut first: Option<f64> = None;
+    for name in res.columns.iter().filter(|c| c.ends_with("lift_offs")) {
+        let v = res.column(name).unwrap_or_default();
+        total += v.last().copied().unwrap_or(0.0);
+        if let Some(i) = v.iter().position(|x| *x > 0.0) {
+            let t = res.grid.t(i);
+            first = Some(first.map_or(t, |f: f64| f.min(t)));
+        }
+    }
+    (total as usize, first)
 }

@@ -33,6 +33,8 @@ const RK4: Style = style((204, 121, 167), 2, Some((10, 6)));
 const FE: Style = style((150, 60, 150), 2, None);
 const FORCE: Style = style((230, 159, 0), 2, None);
 const FORCE_FE: Style = style((86, 180, 233), 2, None);
+const RAILCAR: Style = style((0, 114, 178), 2, None);
+const RAILCAR_FE: Style = style((0, 158, 115), 2, None);
 const JACOBI: Style = style((0, 114, 178), 2, Some((4, 4)));
 const GAUSS_SEIDEL: Style = style((0, 158, 115), 2, Some((2, 4)));
 
@@ -45,6 +47,8 @@ pub fn run_style(kind: VehicleKind, bridge: &BridgeKind, method: Method) -> Styl
         (VehicleKind::Oscillator, BridgeKind::Fe(_), _) => FE,
         (VehicleKind::Force, BridgeKind::Modal, _) => FORCE,
         (VehicleKind::Force, BridgeKind::Fe(_), _) => FORCE_FE,
+        (VehicleKind::RailCar, BridgeKind::Modal, _) => RAILCAR,
+        (VehicleKind::RailCar, BridgeKind::Fe(_), _) => RAILCAR_FE,
     }
 }
 
@@ -70,6 +74,7 @@ pub fn vehicle_name(k: VehicleKind) -> &'static str {
     match k {
         VehicleKind::Oscillator => "sprung mass",
         VehicleKind::Force => "moving force",
+        VehicleKind::RailCar => "RailCar",
     }
 }
 

@@ -92,6 +92,10 @@ pub struct StudyRow {
     pub cost: RunCost,
     /// Why the run failed (a step that did not converge, a non-finite value), if it did.
     pub failure: Option<String>,
+    /// Losses of wheel–rail contact over the run, where the system records them (`*lift_offs`
+    /// columns: the RailCar); a co-simulation whose monolithic reference keeps contact and that
+    /// loses it is unstable (the stiff contact's oscillation outgrew the static wheel load).
+    pub lift_offs: Option<usize>,
 }
 
 impl StudyRow {
@@ -307,6 +311,7 @@ fn measure(
         adaptive: s.adaptive,
         cost: RunCost::default(),
         failure: None,
+        lift_offs: None,
     };
     let res = match run {
         Ok(res) => res,
@@ -322,6 +327,7 @@ fn measure(
     let cmp =
         |w| Comparison::of_columns(&res, r, w, &case.w_column, case.u_column.as_deref(), stride);
     row.h = res.grid.dt;
+    row.lift_offs = lift_offs_of(&res);
     row.all = cmp(None);
     row.on_span = on.map_or(row.all, |w| cmp(Some(w)));
     let st = &res.stats;
@@ -342,6 +348,14 @@ fn measure(
         row.failure = Some("non-finite values (diverged)".into());
     }
     row
+}
+
+/// The run's recorded losses of contact, None when the system records none.
+fn lift_offs_of(res: &CosimResult) -> Option<usize> {
+    res.columns
+        .iter()
+        .any(|c| c.ends_with("lift_offs"))
+        .then(|| crate::cosim::recorded_lift_offs(res).0)
 }
 
 /// Per scheme on the fixed steps: the largest H whose run is stable ([`StudyRow::stable`]) and
@@ -397,9 +411,15 @@ fn opt(q: Option<f64>) -> String {
 
 /// The table as text.
 pub fn table(rows: &[StudyRow]) -> String {
+    let lifts = rows.iter().any(|r| r.lift_offs.is_some());
+    let lift = |r: &StudyRow| match (lifts, r.lift_offs) {
+        (true, Some(n)) => format!(" {n:>10}"),
+        (true, None) => format!(" {:>10}", "-"),
+        _ => String::new(),
+    };
     let mut s = String::new();
     s.push_str(&format!(
-        "{:<34} {:>9} {:>10} {:>10} {:>6} {:>10} {:>6} {:>10} {:>10} {:>9} {:>6} {:>9} {:>8}\n",
+        "{:<34} {:>9} {:>10} {:>10} {:>6} {:>10} {:>6} {:>10} {:>10} {:>9} {:>6} {:>9} {:>8}{}\n",
         "scheme",
         "H (ms)",
         "rel",
@@ -412,7 +432,8 @@ pub fn table(rows: &[StudyRow]) -> String {
         "FMU steps",
         "iter",
         "FMU calls",
-        "ms"
+        "ms",
+        if lifts { "  lift-offs" } else { "" }
     ));
     for r in rows {
         let pf = r.peak_f_error();
@@ -429,7 +450,7 @@ pub fn table(rows: &[StudyRow]) -> String {
             continue;
         }
         s.push_str(&format!(
-            "{:<34} {:>9} {:>10.3e} {:>10.3e} {:>6} {:>10.3e} {:>6} {:>10.3e} {:>10} {:>9} {:>6.2} {:>9} {:>8.2}\n",
+            "{:<34} {:>9} {:>10.3e} {:>10.3e} {:>6} {:>10.3e} {:>6} {:>10.3e} {:>10} {:>9} {:>6.2} {:>9} {:>8.2}{}\n",
             r.scheme(),
             h,
             r.all.rel(),
@@ -442,7 +463,8 @@ pub fn table(rows: &[StudyRow]) -> String {
             r.cost.fmi_steps,
             r.cost.mean_iterations,
             r.cost.fmi_calls,
-            r.cost.seconds * 1e3
+            r.cost.seconds * 1e3,
+            lift(r)
         ));
     }
     s
@@ -458,7 +480,7 @@ pub fn write_csv(rows: &[StudyRow], path: &Path) -> Result<()> {
         w,
         "algorithm,extrapolation,H,err_w_mid,peak_w_mid,err_u,peak_u,rel,order,rel_on_span,order_on_span,\
          coupling,adaptive_tol,stable,peak_w_mid_rel_error,peak_F_rel_error,estimate,steps,rejected,\
-         mean_iterations,max_iterations,fmi_steps,fmi_calls,wall_s,failure"
+         mean_iterations,max_iterations,fmi_steps,fmi_calls,wall_s,failure,lift_offs"
     )
     .map_err(io)?;
     let o = |q: Option<f64>| q.map_or(String::new(), |q| format!("{q:.4}"));
@@ -466,7 +488,7 @@ pub fn write_csv(rows: &[StudyRow], path: &Path) -> Result<()> {
         let c = &r.cost;
         writeln!(
             w,
-            "{},{},{:.9e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{:.6e},{},{},{},{},{:.6e},{:.6e},{:.6e},{},{},{:.4},{},{},{},{:.6e},\"{}\"",
+            "{},{},{:.9e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{:.6e},{},{},{},{},{:.6e},{:.6e},{:.6e},{},{},{:.4},{},{},{},{:.6e},\"{}\",{}",
             r.algorithm.name(),
             r.extrapolation,
             r.h,
@@ -491,7 +513,8 @@ pub fn write_csv(rows: &[StudyRow], path: &Path) -> Result<()> {
             c.fmi_steps,
             c.fmi_calls,
             c.seconds,
-            r.failure.as_deref().unwrap_or("").replace('"', "'")
+            r.failure.as_deref().unwrap_or("").replace('"', "'"),
+            r.lift_offs.map_or(String::new(), |n| n.to_string())
         )
         .map_err(io)?;
     }

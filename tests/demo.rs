@@ -289,6 +289,7 @@ fn the_step_size_plot_ignores_infinite_errors() {
         adaptive: None,
         cost: Default::default(),
         failure: None,
+        lift_offs: None,
     };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("step_size.svg");

@@ -296,11 +296,27 @@ pub fn run(a: CosimArgs) -> Result<()> {
     );
     super::coupling::print_summary(&res, &opts);
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
-        super::simulate::print_summary(&Summary::of(&ts, &c.scenario, c.kind));
-        if c.kind == VehicleKind::Oscillator && c.scenario.vehicle.has_wheel() {
-            print_wheel_reports(&res.contact_losses);
+        let mut summary = Summary::of(&ts, &c.scenario, c.kind);
+        if c.kind == VehicleKind::RailCar {
+            // The RailCar FMUs count every lift-off; the sampled first-wheelset force would not.
+            summary.contact.wheels = false;
+            super::simulate::print_summary(&summary);
+            let (n, first) = crate::cosim::recorded_lift_offs(&res);
+            let text = match first {
+                Some(t) => format!(
+                    "{n} lift-off(s) counted by the RailCar FMUs, the first by t = {t:.4} s (the FMU warnings below have each time)"
+                ),
+                None => "none (every wheelset stays on the rail)".into(),
+            };
+            println!("  loss of wheel-rail contact          : {text}");
+        } else {
+            super::simulate::print_summary(&summary);
+            if c.kind == VehicleKind::Oscillator && c.scenario.vehicle.has_wheel() {
+                print_wheel_reports(&res.contact_losses);
+            }
         }
     }
+    print_fmu_warnings(&res.warnings);
     let reference = if a.no_compare {
         None
     } else {
@@ -364,6 +380,17 @@ fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid
     }
 }
 
+/// Prints the FMUs' warnings, the first few of them (a loss of contact is one).
+pub fn print_fmu_warnings(w: &[String]) {
+    const SHOWN: usize = 5;
+    for line in w.iter().take(SHOWN) {
+        eprintln!("warning: FMU {line}");
+    }
+    if w.len() > SHOWN {
+        eprintln!("warning: ... and {} more FMU warnings", w.len() - SHOWN);
+    }
+}
+
 /// With `--system` the system file holds the case: the scenario flags would be ignored.
 pub fn refuse_scenario_flags(s: &ScenarioArgs, bridge: Option<&BridgeArgs>) -> Result<()> {
     let fe = bridge.is_some_and(|b| b.bridge != super::BridgeArg::Modal);
@@ -409,7 +436,35 @@ fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::T
     let cmp = Comparison::of_columns(res, &r, None, &c.w_column, c.u_column.as_deref(), 1);
     print_comparison(&cmp);
     super::coupling::print_true_error(&cmp, res.stats.estimate);
+    if c.kind == VehicleKind::RailCar {
+        if let Some(w) = spurious_lift_offs(res, &r, &c.scenario) {
+            eprintln!("warning: {w}");
+        }
+    }
     Ok(Some(r))
+}
+
+/// When the co-simulated RailCars lose contact and the monolithic ones never do (at no grid
+/// point), the lift-offs are the explicit coupling's instability: says so and what to do.
+fn spurious_lift_offs(
+    res: &CosimResult,
+    r: &crate::simulate::TimeSeries,
+    sc: &Scenario,
+) -> Option<String> {
+    let (n, _) = crate::cosim::recorded_lift_offs(res);
+    let cols: Vec<usize> = (r.extra_names.iter().enumerate())
+        .filter(|(_, c)| c.ends_with("lifted"))
+        .map(|(i, _)| i)
+        .collect();
+    let ref_lifts = (0..r.rows.len()).any(|i| cols.iter().any(|&j| r.extra_row(i)[j] > 0.0));
+    let f = (sc.railcar.k_h / sc.railcar.m_w).sqrt() / (2.0 * std::f64::consts::PI);
+    (n > 0 && !ref_lifts).then(|| {
+        format!(
+            "the monolithic RailCar keeps contact throughout, so the co-simulation's {n} lift-offs are \
+             the coupling's instability (the stiff wheel-rail contact, sqrt(k_h/M_w) = {f:.0} Hz): take a \
+             shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
+        )
+    })
 }
 
 /// Prints the max errors against the monolithic solution.

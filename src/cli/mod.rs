@@ -56,6 +56,9 @@ pub enum VehicleArg {
     Oscillator,
     /// Moving concentrated force P = M g.
     Force,
+    /// The 10-DOF RailCar of docs/design.md §1 (four wheelsets with stiff unilateral contact;
+    /// `--cars N` for a train).
+    Railcar,
     /// The sprung mass on a wheel (m_w = 2200 kg) with a unilateral contact (k_h = 2.29e9 N/m)
     /// unless the scenario gives m_w and k_h.
     Wheel,
@@ -66,6 +69,7 @@ impl From<VehicleArg> for VehicleKind {
         match v {
             VehicleArg::Oscillator | VehicleArg::Wheel => VehicleKind::Oscillator,
             VehicleArg::Force => VehicleKind::Force,
+            VehicleArg::Railcar => VehicleKind::RailCar,
         }
     }
 }
@@ -178,6 +182,13 @@ pub struct ScenarioArgs {
     /// Scenario JSON file (default: the seed's Table 1).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Cars of a RailCar train (--vehicle railcar; default: the scenario's, 1).
+    #[arg(long, value_parser = count_parser, allow_negative_numbers = true)]
+    pub cars: Option<usize>,
+    /// Distance between the front wheelsets of two consecutive RailCars, m (default: the
+    /// scenario's, 25).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub car_length: Option<f64>,
     /// A train instead of one vehicle: `hslm-a1` … `hslm-a10` or a train file (JSON axle list,
     /// d in m behind the first axle, P in N). With --vehicle force the axles are moving forces;
     /// with oscillator or wheel each axle is a vehicle of mass P/g (suspension scaled to keep
@@ -205,10 +216,17 @@ impl ScenarioArgs {
         if let Some(n) = self.modes {
             sc.bridge.n_modes = n;
         }
+        self.apply_train(&mut sc)?;
         if self.vehicle == VehicleArg::Wheel {
             sc.vehicle = sc.vehicle.with_preset_wheel();
         }
         if let Some(t) = &self.train {
+            if self.vehicle == VehicleArg::Railcar {
+                return Err(Error::param(
+                    "--train",
+                    "is an axle list for --vehicle force, oscillator or wheel; a train of RailCars is --cars N (with --car-length)",
+                ));
+            }
             sc.train = Some(load_train(t)?);
         }
         if let Some(t) = self.t_end {
@@ -232,7 +250,37 @@ impl ScenarioArgs {
             }
             other => other,
         })?;
-        Ok(sc)
+        Ok(sc.for_kind(self.vehicle.into()))
+    }
+
+    /// `--cars` and `--car-length`, for `--vehicle railcar` only.
+    fn apply_train(&self, sc: &mut Scenario) -> Result<()> {
+        let railcar = self.vehicle == VehicleArg::Railcar;
+        for (flag, given) in [
+            ("--cars", self.cars.is_some()),
+            ("--car-length", self.car_length.is_some()),
+        ] {
+            if given && !railcar {
+                return Err(Error::param(flag, "needs --vehicle railcar"));
+            }
+        }
+        if let Some(n) = self.cars {
+            sc.cars = n;
+        }
+        if let Some(l) = self.car_length {
+            sc.car_length = l;
+        }
+        crate::physics::railcar_coupled::check_train(&sc.railcar, sc.cars, sc.car_length).map_err(
+            |e| match e {
+                Error::InvalidParameter { field, reason } if field == "cars" => {
+                    Error::param("--cars", reason)
+                }
+                Error::InvalidParameter { field, reason } if field == "car_length" => {
+                    Error::param("--car-length", reason)
+                }
+                other => other,
+            },
+        )
     }
 }
 
