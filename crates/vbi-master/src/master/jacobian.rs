@@ -20,8 +20,9 @@
 //! contacts this scheme is for, whose end values follow the end inputs quasi-statically), so
 //! a linear step takes one or two corrections. Across a restart time (no interpolation) the
 //! extrapolation itself is shifted, E + δ, for which J is exact. Where a slave is not linear (a contact that opens) the residual that remains is
-//! reduced by Newton iterations with the same matrix, refreshed from the newest step when a
-//! Newton iteration did not reduce the residual tenfold.
+//! reduced by quasi-Newton iterations: the inverse of the matrix corrected by Broyden's rank-one
+//! updates from each correction's effect, the sensitivities asked for again from the newest step
+//! when a correction did not reduce the residual.
 //!
 //! Sensitivities are asked for one input at a time (one fmi2GetDirectionalDerivative call each),
 //! skipping an input whose connection's source responds to none of its own inputs (a zero row in
@@ -48,6 +49,12 @@ pub(super) struct InterfaceJacobian {
     /// The Newton correction.
     delta: Vec<f64>,
     small: Vec<bool>,
+    /// (I − L J)⁻¹ (row-major), updated by Broyden's rank-one corrections between refreshes,
+    /// the residual before the last correction, and scratch.
+    inv: Vec<f64>,
+    r_prev: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
 }
 
 impl InterfaceJacobian {
@@ -68,6 +75,10 @@ impl InterfaceJacobian {
             piv: vec![0; n],
             r: vec![0.0; n],
             delta: vec![0.0; n],
+            inv: vec![0.0; n * n],
+            r_prev: vec![0.0; n],
+            y: vec![0.0; n],
+            z: vec![0.0; n],
             small: vec![false; n],
         }
     }
@@ -139,12 +150,57 @@ impl InterfaceJacobian {
                 "the interface Jacobian is singular at t = {t:.9} s (connection {})",
                 topo.names[k]
             ))
-        })
+        })?;
+        // The inverse, column by column (n is the number of connections: a few).
+        for j in 0..n {
+            self.y.fill(0.0);
+            self.y[j] = 1.0;
+            lu_solve(&self.a, &self.piv, n, &self.y, &mut self.z);
+            for i in 0..n {
+                self.inv[i * n + j] = self.z[i];
+            }
+        }
+        Ok(())
     }
 
-    /// Solves (I − L J) δ = r for the residuals in `self.r`, into `self.delta`.
+    /// Broyden's ("good") rank-one update of the inverse after the correction `delta` changed
+    /// the residual from `r_prev` to `r`: the secant condition inv (r_prev − r) = delta, so the
+    /// next corrections learn what the constant-shift sensitivities miss (the interpolation
+    /// through the end values moves the inputs inside the step by less than a shift).
+    fn broyden(&mut self) {
+        let n = self.n;
+        for i in 0..n {
+            self.y[i] = self.r_prev[i] - self.r[i];
+        }
+        // z = inv y; u = delta − z; w = deltaᵀ inv.
+        for i in 0..n {
+            self.z[i] = (0..n).map(|j| self.inv[i * n + j] * self.y[j]).sum();
+        }
+        let denom: f64 = (0..n).map(|i| self.delta[i] * self.z[i]).sum();
+        if !(denom.abs() > 1e-300 && denom.is_finite()) {
+            return;
+        }
+        for i in 0..n {
+            self.z[i] = (self.delta[i] - self.z[i]) / denom;
+        }
+        for j in 0..n {
+            self.y[j] = (0..n).map(|i| self.delta[i] * self.inv[i * n + j]).sum();
+        }
+        for i in 0..n {
+            for j in 0..n {
+                self.inv[i * n + j] += self.z[i] * self.y[j];
+            }
+        }
+    }
+
+    /// The correction δ = inv r for the residuals in `self.r`, into `self.delta` (the residual
+    /// kept for the next Broyden update).
     fn solve_into_delta(&mut self) {
-        lu_solve(&self.a, &self.piv, self.n, &self.r, &mut self.delta);
+        let n = self.n;
+        for i in 0..n {
+            self.delta[i] = (0..n).map(|j| self.inv[i * n + j] * self.r[j]).sum();
+        }
+        self.r_prev.copy_from_slice(&self.r);
     }
 }
 
@@ -239,8 +295,12 @@ impl<S: CoSimSlave> Master<S> {
             self.advance_reading(iv)?;
             let ratio = a.residual / a.tolerance;
             a = self.interface_residual(jac, iv, a.iters + 1);
-            // Refresh the matrix when the last Newton iteration did not gain a factor of ten.
-            refresh = a.residual / a.tolerance > 0.1 * ratio;
+            // Refresh the sensitivities when the last correction made things worse (a contact
+            // that switched); else learn from it (Broyden).
+            refresh = a.residual / a.tolerance > ratio;
+            if !refresh {
+                jac.broyden();
+            }
         }
         self.source = Source::Predicted;
         if a.converged {
