@@ -691,14 +691,12 @@ pub fn write_pareto_svg(rows: &[StudyRow], path: &Path) -> Result<()> {
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
-            let marks = pts.iter().map(move |&p| -> DynElement<_, _> {
-                match adaptive {
-                    true => {
-                        Rectangle::new([(p.0, p.1), (p.0, p.1)], color.stroke_width(7)).into_dyn()
-                    }
-                    false => Circle::new(p, 3, color.filled()).into_dyn(),
-                }
-            });
+            // Adaptive runs as large rings, fixed steps as dots.
+            let (size, style) = match adaptive {
+                true => (7, color.stroke_width(3)),
+                false => (3, color.filled()),
+            };
+            let marks = pts.iter().map(move |&p| Circle::new(p, size, style));
             chart
                 .draw_series(marks)
                 .map_err(|e| plot_err(e.to_string()))?;
