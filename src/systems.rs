@@ -4,10 +4,11 @@
 //! ([`bridge_railcars`]), as generic [`SystemSpec`]s for the master.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::Result;
 use crate::master::system::{ComponentSpec, ConnectionSpec, RecordSpec, SystemSpec};
+use crate::physics::axles::axle_vehicles;
 use crate::physics::VehicleParams;
 use crate::scenario::Scenario;
 use crate::simulate::VehicleKind;
@@ -66,6 +67,44 @@ fn record(col: &str, var: &str) -> RecordSpec {
     }
 }
 
+/// A component whose parameters are all required.
+fn component(name: &str, fmu: PathBuf, parameters: BTreeMap<String, f64>) -> ComponentSpec {
+    ComponentSpec {
+        name: name.into(),
+        fmu,
+        parameters,
+        optional_parameters: BTreeMap::new(),
+    }
+}
+
+/// The connections of one contact between a vehicle's `vehicle_port` (e.g. `axle1.contact`) and
+/// the Bridge's `bridge_port` (`bridge.contact` or `bridge.contact[k]`): the vehicle's F, x, vx
+/// to the Bridge and, for a vehicle that follows the deck (`back`), the Bridge's w, v to it.
+fn contact_connections(vehicle_port: &str, bridge_port: &str, back: bool) -> Vec<ConnectionSpec> {
+    let forward = ["F", "x", "vx"].map(|p| {
+        connection(
+            &format!("{vehicle_port}.{p}"),
+            &format!("{bridge_port}.{p}"),
+        )
+    });
+    let backward = ["w", "v"].map(|p| {
+        connection(
+            &format!("{bridge_port}.{p}"),
+            &format!("{vehicle_port}.{p}"),
+        )
+    });
+    let n = if back { 5 } else { 3 };
+    forward.into_iter().chain(backward).take(n).collect()
+}
+
+/// Restart times of a system: the positive ones, sorted, each once.
+fn restart_times(times: impl IntoIterator<Item = f64>) -> Vec<f64> {
+    let mut t: Vec<f64> = times.into_iter().filter(|t| *t > 0.0).collect();
+    t.sort_by(f64::total_cmp);
+    t.dedup();
+    t
+}
+
 /// The Bridge–Vehicle (or Bridge–MovingForce) system of docs/design.md §2 for a scenario, with the
 /// FMUs in `fmu_dir` (`vehicle_fmu` replaces the Vehicle FMU; its parameters are then optional).
 pub fn bridge_vehicle(
@@ -74,12 +113,7 @@ pub fn bridge_vehicle(
     fmu_dir: &Path,
     vehicle_fmu: Option<&Path>,
 ) -> SystemSpec {
-    let bridge = ComponentSpec {
-        name: "bridge".into(),
-        fmu: fmu_dir.join("Bridge.fmu"),
-        parameters: bridge_parameters(sc),
-        optional_parameters: BTreeMap::new(),
-    };
+    let bridge = component("bridge", fmu_dir.join("Bridge.fmu"), bridge_parameters(sc));
     let (vehicle, ports_back) = match kind {
         VehicleKind::RailCar => return bridge_railcars(sc, fmu_dir),
         VehicleKind::Oscillator => {
@@ -98,30 +132,17 @@ pub fn bridge_vehicle(
                 true,
             )
         }
-        VehicleKind::Force => (
-            ComponentSpec {
-                name: "vehicle".into(),
-                fmu: fmu_dir.join("MovingForce.fmu"),
-                parameters: BTreeMap::from([
-                    ("P".into(), sc.force_amplitude()),
-                    ("v".into(), sc.speed()),
-                    ("x0".into(), sc.x0),
-                ]),
-                optional_parameters: BTreeMap::new(),
-            },
-            false,
-        ),
+        VehicleKind::Force => {
+            let parameters = BTreeMap::from([
+                ("P".into(), sc.force_amplitude()),
+                ("v".into(), sc.speed()),
+                ("x0".into(), sc.x0),
+            ]);
+            let fmu = fmu_dir.join("MovingForce.fmu");
+            (component("vehicle", fmu, parameters), false)
+        }
     };
-    let c = connection;
-    let mut connections = vec![
-        c("vehicle.contact.F", "bridge.contact.F"),
-        c("vehicle.contact.x", "bridge.contact.x"),
-        c("vehicle.contact.vx", "bridge.contact.vx"),
-    ];
-    if ports_back {
-        connections.push(c("bridge.contact.w", "vehicle.contact.w"));
-        connections.push(c("bridge.contact.v", "vehicle.contact.v"));
-    }
+    let connections = contact_connections("vehicle.contact", "bridge.contact", ports_back);
     let r = record;
     let mut record = vec![r("w_mid", "bridge.midspan.w")];
     if ports_back {
@@ -165,95 +186,61 @@ pub fn car_name(c: usize, cars: usize) -> String {
 /// `lift_offs`; restarts where a wheelset enters or leaves the span.
 pub fn bridge_railcars(sc: &Scenario, fmu_dir: &Path) -> SystemSpec {
     let n = sc.cars.max(1);
-    let bridge = ComponentSpec {
-        name: "bridge".into(),
-        fmu: fmu_dir.join(format!("Bridge{}.fmu", 4 * n)),
-        parameters: bridge_parameters(sc),
-        optional_parameters: BTreeMap::new(),
-    };
-    let r = &sc.railcar;
-    let mut components = vec![bridge];
-    let c = |a: String, b: String| ConnectionSpec { from: a, to: b };
-    let rec = |col: String, var: String| RecordSpec {
-        column: col,
-        variable: var,
-    };
-    let mut connections = Vec::new();
-    let mut record = vec![rec("w_mid".into(), "bridge.midspan.w".into())];
+    let bridge_fmu = fmu_dir.join(format!("Bridge{}.fmu", 4 * n));
+    let mut components = vec![component("bridge", bridge_fmu, bridge_parameters(sc))];
     let first = car_name(0, n);
-    record.extend([
-        rec("u".into(), format!("{first}.z_c")),
-        rec("F".into(), format!("{first}.contact[1].F")),
-        rec("w_contact".into(), "bridge.contact[1].w".into()),
-        rec("x".into(), format!("{first}.contact[1].x")),
-        rec("a_mid".into(), "bridge.midspan.a".into()),
-    ]);
-    let names = crate::simulate::railcar_columns(n);
+    let mut rec = vec![
+        record("w_mid", "bridge.midspan.w"),
+        record("u", &format!("{first}.z_c")),
+        record("F", &format!("{first}.contact[1].F")),
+        record("w_contact", "bridge.contact[1].w"),
+        record("x", &format!("{first}.contact[1].x")),
+        record("a_mid", "bridge.midspan.a"),
+    ];
+    let mut connections = Vec::new();
+    let columns = crate::simulate::railcar_columns(n);
     for car in 0..n {
         let name = car_name(car, n);
-        components.push(ComponentSpec {
-            name: name.clone(),
-            fmu: fmu_dir.join("RailCar.fmu"),
-            parameters: railcar_parameters(sc, sc.x0 - car as f64 * sc.car_length),
-            optional_parameters: BTreeMap::new(),
-        });
+        let x0 = sc.x0 - car as f64 * sc.car_length;
+        let fmu = fmu_dir.join("RailCar.fmu");
+        components.push(component(&name, fmu, railcar_parameters(sc, x0)));
         for k in 1..=4 {
-            let b = 4 * car + k;
-            for p in ["F", "x", "vx"] {
-                connections.push(c(
-                    format!("{name}.contact[{k}].{p}"),
-                    format!("bridge.contact[{b}].{p}"),
-                ));
-            }
-            for p in ["w", "v"] {
-                connections.push(c(
-                    format!("bridge.contact[{b}].{p}"),
-                    format!("{name}.contact[{k}].{p}"),
-                ));
-            }
+            let bridge_port = format!("bridge.contact[{}]", 4 * car + k);
+            let car_port = format!("{name}.contact[{k}]");
+            connections.extend(contact_connections(&car_port, &bridge_port, true));
         }
-        let vars = [
-            "z_c",
-            "theta_c",
-            "contact[1].F",
-            "contact[2].F",
-            "contact[3].F",
-            "contact[4].F",
-        ];
-        for (col, var) in names[6 * car..6 * car + 6].iter().zip(vars) {
-            record.push(rec(col.clone(), format!("{name}.{var}")));
+        let vars = ["z_c", "theta_c"]
+            .into_iter()
+            .map(String::from)
+            .chain((1..=4).map(|k| format!("contact[{k}].F")));
+        for (col, var) in columns[6 * car..6 * car + 6].iter().zip(vars) {
+            rec.push(record(col, &format!("{name}.{var}")));
         }
-        let p = if n == 1 {
+        let prefix = if n == 1 {
             String::new()
         } else {
             format!("{name}.")
         };
-        record.push(rec(format!("{p}lifted"), format!("{name}.lifted")));
-        record.push(rec(format!("{p}lift_offs"), format!("{name}.lift_offs")));
+        for v in ["lifted", "lift_offs"] {
+            rec.push(record(&format!("{prefix}{v}"), &format!("{name}.{v}")));
+        }
     }
     let mut order: Vec<String> = (0..n).map(|car| car_name(car, n)).collect();
     order.push("bridge".into());
-    let mut restart_times: Vec<f64> = (0..n)
-        .flat_map(|car| {
-            r.wheel_offsets()
-                .map(|e| e + car as f64 * sc.car_length)
-                .into_iter()
-        })
-        .flat_map(|e| {
-            let m = sc.motion();
-            [m.time_at(e), m.time_at(sc.bridge.length + e)]
-        })
-        .flatten()
-        .filter(|t| *t > 0.0)
-        .collect();
-    restart_times.sort_by(f64::total_cmp);
-    restart_times.dedup();
+    // Every wheelset of every car enters and leaves the span.
+    let m = sc.motion();
+    let wheel_positions = (0..n).flat_map(|car| {
+        sc.railcar
+            .wheel_offsets()
+            .map(|e| e + car as f64 * sc.car_length)
+    });
+    let events = wheel_positions.flat_map(|e| [m.time_at(e), m.time_at(sc.bridge.length + e)]);
     SystemSpec {
         components,
         connections,
         order,
-        record,
-        restart_times,
+        record: rec,
+        restart_times: restart_times(events.flatten()),
         sweeps: None,
     }
 }
@@ -301,87 +288,67 @@ pub fn train_system(
         return Ok(bridge_vehicle(sc, kind, fmu_dir, None));
     };
     let k = train.axles.len();
-    let port = |j: usize, p: &str| match k {
-        1 => format!("bridge.contact.{p}"),
-        _ => format!("bridge.contact[{}].{p}", j + 1),
+    let port = |j: usize| match k {
+        1 => "bridge.contact".to_string(),
+        _ => format!("bridge.contact[{}]", j + 1),
     };
-    let vehicles =
-        match kind {
-            VehicleKind::Oscillator => Some(crate::physics::axles::axle_vehicles(
-                train,
-                &sc.vehicle,
-                sc.g,
-            )?),
-            VehicleKind::Force => None,
-            VehicleKind::RailCar => return Err(crate::error::Error::param(
-                "--train",
-                "is an axle list for moving forces or vehicles; a train of RailCars is --cars N",
-            )),
-        };
-    let mut components = vec![ComponentSpec {
-        name: "bridge".into(),
-        fmu: bridge_fmu.to_path_buf(),
-        parameters: bridge_parameters(sc),
-        optional_parameters: BTreeMap::new(),
-    }];
+    let vehicles = match kind {
+        VehicleKind::Oscillator => Some(axle_vehicles(train, &sc.vehicle, sc.g)?),
+        VehicleKind::Force => None,
+        VehicleKind::RailCar => {
+            let why =
+                "is an axle list for moving forces or vehicles; a train of RailCars is --cars N";
+            return Err(crate::error::Error::param("--train", why));
+        }
+    };
+    let bridge = component("bridge", bridge_fmu.to_path_buf(), bridge_parameters(sc));
+    let mut components = vec![bridge];
     let mut connections = Vec::new();
-    let mut restart_times = Vec::new();
+    let mut events = Vec::new();
     for (j, a) in train.axles.iter().enumerate() {
         let name = axle_name(j);
-        let x0 = sc.x0 - a.d;
+        let motion = crate::physics::Motion {
+            speed: sc.speed(),
+            x0: sc.x0 - a.d,
+        };
         let (fmu, parameters) = match &vehicles {
-            Some(v) => ("Vehicle.fmu", vehicle_parameters(sc, &v[j].1, x0)),
+            Some(v) => ("Vehicle.fmu", vehicle_parameters(sc, &v[j].1, motion.x0)),
             None => (
                 "MovingForce.fmu",
                 BTreeMap::from([
                     ("P".into(), a.p),
-                    ("v".into(), sc.speed()),
-                    ("x0".into(), x0),
+                    ("v".into(), motion.speed),
+                    ("x0".into(), motion.x0),
                 ]),
             ),
         };
-        components.push(ComponentSpec {
-            name: name.clone(),
-            fmu: fmu_dir.join(fmu),
-            parameters,
-            optional_parameters: BTreeMap::new(),
-        });
-        for p in ["F", "x", "vx"] {
-            connections.push(connection(&format!("{name}.contact.{p}"), &port(j, p)));
-        }
-        if vehicles.is_some() {
-            for p in ["w", "v"] {
-                connections.push(connection(&port(j, p), &format!("{name}.contact.{p}")));
-            }
-        }
-        let motion = crate::physics::Motion {
-            speed: sc.speed(),
-            x0,
-        };
-        restart_times.extend(motion.span_events(sc.bridge.length));
+        components.push(component(&name, fmu_dir.join(fmu), parameters));
+        let bridge_port = port(j);
+        let back = vehicles.is_some();
+        connections.extend(contact_connections(
+            &format!("{name}.contact"),
+            &bridge_port,
+            back,
+        ));
+        events.extend(motion.span_events(sc.bridge.length));
     }
-    restart_times.sort_by(f64::total_cmp);
-    restart_times.dedup();
-    let r = record;
-    let mut rec = vec![r("w_mid", "bridge.midspan.w")];
+    let mut rec = vec![record("w_mid", "bridge.midspan.w")];
     if vehicles.is_some() {
-        rec.push(r("u", "axle1.u"));
+        rec.push(record("u", "axle1.u"));
     }
     rec.extend([
-        r("F", "axle1.contact.F"),
-        r("w_contact", &port(0, "w")),
-        r("x", "axle1.contact.x"),
-        r("a_mid", "bridge.midspan.a"),
+        record("F", "axle1.contact.F"),
+        record("w_contact", &format!("{}.w", port(0))),
+        record("x", "axle1.contact.x"),
+        record("a_mid", "bridge.midspan.a"),
     ]);
     if vehicles.is_some() {
         if sc.vehicle.has_wheel() {
-            rec.push(r("z", "axle1.z"));
+            rec.push(record("z", "axle1.z"));
         }
         for j in 1..k {
-            rec.push(r(
-                &format!("F{}", j + 1),
-                &format!("{}.contact.F", axle_name(j)),
-            ));
+            let var = format!("{}.contact.F", axle_name(j));
+            rec.push(record(&format!("F{}", j + 1), &var));
         }
     }
     let mut order: Vec<String> = (0..k).map(axle_name).collect();
@@ -391,7 +358,7 @@ pub fn train_system(
         connections,
         order,
         record: rec,
-        restart_times,
+        restart_times: restart_times(events),
         sweeps: None,
     })
 }
