@@ -28,8 +28,10 @@ fn fmu_library() -> PathBuf {
         .expect("libvbi_fmu.so not built (cargo build --release -p vbi-fmu)")
 }
 
-/// An empty folder with a copy of `vbi` (and of the FMU library when `with_library`), and a
-/// `bin/` holding a fake `cargo` that writes `cargo-was-run` when started.
+/// An empty folder with a copy of `vbi` in `app/` (and of the FMU library when `with_library`),
+/// and a `bin/` holding a fake `cargo` that writes `cargo-was-run` when started. `vbi` also looks
+/// for the library in its folder's parent: `app/` keeps that parent our own folder, so a stray
+/// `libvbi_fmu.so` in the system's temporary folder cannot change the outcome.
 struct Install {
     dir: tempfile::TempDir,
 }
@@ -38,9 +40,11 @@ impl Install {
     fn new(with_library: bool) -> Self {
         let _guard = exec_lock();
         let dir = tempfile::tempdir().unwrap();
-        std::fs::copy(env!("CARGO_BIN_EXE_vbi"), dir.path().join("vbi")).unwrap();
+        let app = dir.path().join("app");
+        std::fs::create_dir(&app).unwrap();
+        std::fs::copy(env!("CARGO_BIN_EXE_vbi"), app.join("vbi")).unwrap();
         if with_library {
-            std::fs::copy(fmu_library(), dir.path().join("libvbi_fmu.so")).unwrap();
+            std::fs::copy(fmu_library(), app.join("libvbi_fmu.so")).unwrap();
         }
         let bin = dir.path().join("bin");
         std::fs::create_dir(&bin).unwrap();
@@ -56,7 +60,7 @@ impl Install {
     /// Runs the copied `vbi` in the folder with PATH = bin/ only; kills it after `limit` (a guard
     /// against a hang on cargo's lock, not a speed check).
     fn run(&self, args: &[&str], env: &[(&str, &Path)]) -> Output {
-        let mut cmd = Command::new(self.dir.path().join("vbi"));
+        let mut cmd = Command::new(self.dir.path().join("app").join("vbi"));
         cmd.args(args)
             .current_dir(self.dir.path())
             .env_clear()
@@ -141,7 +145,7 @@ fn with_the_library_beside_it_or_named_it_works() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("max |w_mid error|"));
 
     let alone = Install::new(false);
-    let lib = inst.path("libvbi_fmu.so");
+    let lib = inst.path("app/libvbi_fmu.so");
     let o = alone.run(&["cosim", "--t-end", "0.2"], &[("VBI_FMU_LIB", &lib)]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
