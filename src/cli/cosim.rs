@@ -7,8 +7,8 @@ use clap::{Args, ValueEnum};
 
 use super::{BridgeArgs, ScenarioArgs};
 use crate::cosim::{
-    builtin_system, macro_grid, reference_case, reference_for, run_system, short, Comparison,
-    CosimResult, ReferenceCase, FE_REFERENCE_STEP,
+    builtin_system, macro_grid, reference_case, run_system, short, Comparison, CosimResult,
+    ReferenceCase, FE_REFERENCE_STEP,
 };
 use crate::error::{Error, Result};
 use crate::importer::Fmu;
@@ -196,9 +196,10 @@ pub struct CosimArgs {
     )]
     pub macro_step: f64,
     /// Input extrapolation order (0 = hold, 1 = linear, 2 = quadratic), sent to the FMUs as input
-    /// derivatives.
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=2))]
-    pub extrapolation: u8,
+    /// derivatives; for the iterated schemes the order of the interpolation through the step's
+    /// end values [default: 0 for --coupling explicit, 2 for the others]
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=2))]
+    pub extrapolation: Option<u8>,
     /// Take extrapolation derivatives from fmi2GetRealOutputDerivatives where the source FMU
     /// provides them, for outputs that depend on no input (the others use past values).
     #[arg(long)]
@@ -210,9 +211,13 @@ pub struct CosimArgs {
     /// step), as fmpy's output_interval.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub output_interval: Option<f64>,
-    /// Skip the comparison with the monolithic RK45 solution.
+    /// Skip the comparison with the monolithic RK45 solution (explicit fixed-step runs then also
+    /// skip their error estimate and energy residual: the stepping loop costs what a plain
+    /// master's does).
     #[arg(long)]
     pub no_compare: bool,
+    #[command(flatten)]
+    pub coupling: super::coupling::CouplingArgs,
     /// Draw w_mid(t), u(t) and, when compared, the reference and the difference, into this SVG.
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
@@ -252,12 +257,25 @@ pub fn run(a: CosimArgs) -> Result<()> {
             ));
         }
     }
-    let opts = MasterOptions {
+    let mut opts = MasterOptions {
         algorithm: a.algorithm.into(),
-        extrapolation: a.extrapolation as usize,
+        extrapolation: a
+            .extrapolation
+            .map_or(a.coupling.default_order(), usize::from),
         output_derivatives: a.output_derivatives,
         ..Default::default()
     };
+    let case = setup.case.as_ref().ok();
+    let case_kind = case.map_or(kind, |c| c.kind);
+    let spec_sc = case.map(|c| &c.scenario);
+    (a.coupling).apply(
+        &mut opts,
+        &setup.spec,
+        spec_sc,
+        case_kind,
+        grid.dt,
+        a.no_compare,
+    )?;
     print_header(&setup, &opts, &grid);
     for n in setup
         .notes
@@ -276,6 +294,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
         res.loop_seconds * 1e3,
         res.loop_seconds * 1e6 / res.steps.max(1) as f64
     );
+    super::coupling::print_summary(&res, &opts);
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         let mut summary = Summary::of(&ts, &c.scenario, c.kind);
         if c.kind == VehicleKind::RailCar {
@@ -301,7 +320,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     let reference = if a.no_compare {
         None
     } else {
-        compare(&res, &setup, &grid)?
+        compare(&res, &setup)?
     };
     if let (Some(p), Some(ts)) = (&a.plot, res.time_series()) {
         let (fsc, fkind, fbridge) = match &setup.case {
@@ -395,11 +414,7 @@ pub fn refuse_scenario_flags(s: &ScenarioArgs, bridge: Option<&BridgeArgs>) -> R
 /// Prints the comparison with the monolithic counterpart of the system, or why there is none.
 /// Prints the comparison with the monolithic reference and returns the reference (None when
 /// there is none).
-fn compare(
-    res: &CosimResult,
-    setup: &Setup,
-    grid: &crate::solvers::Grid,
-) -> Result<Option<crate::simulate::TimeSeries>> {
+fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::TimeSeries>> {
     let c = match &setup.case {
         Ok(c) => c,
         Err(why) => {
@@ -411,20 +426,16 @@ fn compare(
         println!("  comparison skipped: the system records no midspan deflection");
         return Ok(None);
     }
-    let r = reference_for(&c.scenario, c.kind, grid, c.bridge)?;
+    let breaks = &setup.spec.restart_times;
+    let r = crate::cosim::reference_at(&c.scenario, c.kind, c.bridge, res, breaks)?;
     if matches!(c.bridge, BridgeKind::Fe(_)) {
         println!(
             "  reference: the same FE model by Newmark-beta, steps <= {FE_REFERENCE_STEP:e} s (own error ~1e-6 of the peak)"
         );
     }
-    print_comparison(&Comparison::of_columns(
-        res,
-        &r,
-        None,
-        &c.w_column,
-        c.u_column.as_deref(),
-        1,
-    ));
+    let cmp = Comparison::of_columns(res, &r, None, &c.w_column, c.u_column.as_deref(), 1);
+    print_comparison(&cmp);
+    super::coupling::print_true_error(&cmp, res.stats.estimate);
     if c.kind == VehicleKind::RailCar {
         if let Some(w) = spurious_lift_offs(res, &r, &c.scenario) {
             eprintln!("warning: {w}");

@@ -253,6 +253,18 @@ impl Model for AnyModel {
     fn do_step(&mut self, h: f64) -> Result<()> {
         each!(self, m => m.do_step(h))
     }
+    fn provides_directional_derivative(&self) -> bool {
+        each!(self, m => m.provides_directional_derivative())
+    }
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        each!(self, m => m.directional_derivative(unknowns, knowns, dv_known, dv_unknown))
+    }
     fn ready(&self) -> Result<()> {
         each!(self, m => m.ready())
     }
@@ -264,6 +276,9 @@ impl Model for AnyModel {
     }
     fn snapshot(&self) -> ModelSnapshot {
         each!(self, m => m.snapshot())
+    }
+    fn snapshot_into(&self, s: &mut ModelSnapshot) {
+        each!(self, m => m.snapshot_into(s))
     }
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()> {
         each!(self, m => m.restore(s))
@@ -525,6 +540,11 @@ impl Instance {
     /// Logs an event (`logEvents`).
     pub fn event(&self, msg: &str) {
         self.log(fmi2Status::fmi2OK, "logEvents", msg);
+    }
+    /// True when `logEvents` messages are logged (so that a message is formatted only then).
+    #[inline]
+    pub fn logs_events(&self) -> bool {
+        self.log_mask & cat_bit("logEvents") != 0
     }
     /// Logs a call (`logCalls`).
     #[inline]
@@ -894,6 +914,42 @@ impl Instance {
         })
     }
 
+    /// `fmi2GetDirectionalDerivative` (the step-response convention of [`crate::adapter`]):
+    /// finite seeds for inputs, derivatives of outputs; `dv_unknown` is written only when every
+    /// value is finite.
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        for (&vr, &dv) in knowns.iter().zip(dv_known) {
+            let var = self.var(vr, VarType::Real)?;
+            if var.causality != Causality::Input || !dv.is_finite() {
+                return Err(Error::Fmi(format!(
+                    "fmi2GetDirectionalDerivative: vKnown {} (dvKnown {dv}) must be a Real input with a finite seed",
+                    var.name
+                )));
+            }
+        }
+        for &vr in unknowns {
+            let var = self.var(vr, VarType::Real)?;
+            if var.causality != Causality::Output {
+                return Err(Error::Fmi(format!(
+                    "fmi2GetDirectionalDerivative: vUnknown {} is not an output",
+                    var.name
+                )));
+            }
+        }
+        let mut buf = vec![0.0; dv_unknown.len()];
+        self.model
+            .directional_derivative(unknowns, knowns, dv_known, &mut buf)?;
+        self.refuse_nonfinite(unknowns, &buf, "directional derivative of ")?;
+        dv_unknown.copy_from_slice(&buf);
+        Ok(())
+    }
+
     fn check_outputs_finite(&self) -> Result<()> {
         match self.model.nonfinite_output() {
             None => Ok(()),
@@ -984,15 +1040,17 @@ impl Instance {
         if matches!(s.state, State::Fatal | State::StepInProgress) {
             return Err(Error::Fmi("FMU state has an invalid machine state".into()));
         }
-        let mut model = self.kind.new_model();
-        model.restore(&s.model)?;
-        self.model = model;
+        // In place: the model's restore changes nothing unless it succeeds (and keeps its
+        // physics when the parameters are those it has, so a rollback per macro step is cheap).
+        self.model.restore(&s.model)?;
         self.stop_time = s.stop_time;
         self.state = s.state;
-        self.event(&format!(
-            "FMU state restored at t = {} s",
-            self.model.time()
-        ));
+        if self.logs_events() {
+            self.event(&format!(
+                "FMU state restored at t = {} s",
+                self.model.time()
+            ));
+        }
         Ok(())
     }
 
@@ -1005,17 +1063,31 @@ impl Instance {
         Ok(into)
     }
 
-    /// `fmi2GetFMUstate`: the current state into a new state or over the live state `into`.
+    /// `fmi2GetFMUstate`: the current state into a new state or over the live state `into`
+    /// (overwritten in place, reusing its memory).
     pub fn save_state(&mut self, into: fmi2FMUstate) -> Result<fmi2FMUstate> {
-        let token = self.store_state(into, self.snapshot())?;
-        self.event(&format!("FMU state saved at t = {} s", self.time()));
+        let token = match into.is_null() {
+            true => self.store_state(into, self.snapshot())?,
+            false => {
+                let s = self.states.get_mut(into)?;
+                (s.state, s.stop_time) = (self.state, self.stop_time);
+                self.model.snapshot_into(&mut s.model);
+                into
+            }
+        };
+        if self.logs_events() {
+            self.event(&format!("FMU state saved at t = {} s", self.time()));
+        }
         Ok(token)
     }
 
     /// `fmi2SetFMUstate`.
     pub fn restore_state(&mut self, token: fmi2FMUstate) -> Result<()> {
-        let s = self.states.get(token)?.clone();
-        self.restore(&s)
+        // The table lends the state while the instance restores from it.
+        let s = self.states.take(token)?;
+        let r = self.restore(&s);
+        self.states.put_back(token, s);
+        r
     }
 
     /// `fmi2FreeFMUstate` of a live state.

@@ -214,6 +214,25 @@ pub trait Model: Send {
     fn output_derivative(&self, vr: u32, order: i32) -> Result<f64>;
     /// Advances the model from its time t by h (> 0); its time is then t + h.
     fn do_step(&mut self, h: f64) -> Result<()>;
+    /// `providesDirectionalDerivative`.
+    fn provides_directional_derivative(&self) -> bool {
+        false
+    }
+    /// `fmi2GetDirectionalDerivative` (`unknowns` outputs, `knowns` inputs): `dv_unknown = J
+    /// dv_known` after a step the step response, before any step the direct feedthrough (the
+    /// convention of [`crate::adapter`]).
+    fn directional_derivative(
+        &mut self,
+        _unknowns: &[u32],
+        _knowns: &[u32],
+        _dv_known: &[f64],
+        _dv_unknown: &mut [f64],
+    ) -> Result<()> {
+        Err(Error::Fmi(
+            "this model provides no directional derivatives (providesDirectionalDerivative = false)"
+                .into(),
+        ))
+    }
     /// Checks what can only be checked once every parameter is set (rules between parameters);
     /// called when initialization mode ends.
     fn ready(&self) -> Result<()> {
@@ -227,6 +246,10 @@ pub trait Model: Send {
     }
     /// Everything needed to continue bit-identically.
     fn snapshot(&self) -> ModelSnapshot;
+    /// [`Model::snapshot`] into `s`, reusing its memory.
+    fn snapshot_into(&self, s: &mut ModelSnapshot) {
+        *s = self.snapshot();
+    }
     /// Restores a snapshot taken by the same kind of model (checked for consistency).
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()>;
     /// Back to the defaults of a fresh instance.

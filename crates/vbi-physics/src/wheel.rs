@@ -330,6 +330,20 @@ impl WheelStepper {
         Some(hi)
     }
 
+    /// The response of a perturbation over `h` (for a step's directional derivatives): from
+    /// rest, without gravity, on one side (`contact`), under the track shifted by the constant
+    /// `dw`: (δu, δu̇, δz, δż) at h. The equations are linear on each side, so this is the
+    /// derivative of the step's end state with respect to a shift of the track held over it.
+    pub fn perturbation(&mut self, contact: bool, h: f64, dw: f64) -> [f64; 4] {
+        let p = self.propagator(contact, h);
+        let beta = match contact {
+            true => self.params.contact_stiffness / self.params.wheel_mass * dw,
+            false => 0.0,
+        };
+        let x = p.apply(&SVector::<f64, 4>::zeros(), [beta, 0.0, 0.0]);
+        [x[0], x[1], x[2], x[3]]
+    }
+
     /// Body and wheel accelerations now, with the track at `w` (in contact the force follows
     /// the state; in the air it is 0).
     pub fn accelerations(&self, s: &WheelState, w: f64) -> (f64, f64) {
