@@ -289,9 +289,10 @@ fn bad_input_gives_one_line_errors() {
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "-1"]), "--monitor");
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "0"]), "supports");
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "1L"]), "supports");
+    // A RailCar train is defined by its cars (--cars), not by --train's axle list.
     fails_with_one_line(
         &with(&["--speeds", "300", "--model", "railcar"]),
-        "not available yet",
+        "not an axle list",
     );
     fails_with_one_line(
         &with(&[
