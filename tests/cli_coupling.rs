@@ -181,3 +181,33 @@ fn the_study_covers_the_schemes_and_draws_the_pareto_plot() {
     assert_eq!(csv.lines().count(), 1 + 8 + 4, "{csv}");
     assert!(csv.lines().next().unwrap().contains("fmi_calls"));
 }
+
+/// The explicit default on the wheel (Jacobi, hold, H = 1 ms: beyond the 162 Hz contact mode's
+/// limit, 28 % off) is not an answer: `vbi cosim` says so and names the implicit coupling; the
+/// same vehicle with IQN-ILS at 2 ms (0.03 % off) and the seed's default draw no such warning.
+#[test]
+fn an_explicit_result_far_from_the_monolithic_one_is_warned_about() {
+    let warned = |args: &[&str]| {
+        let out = vbi(args);
+        ok(&out);
+        String::from_utf8_lossy(&out.stderr).contains("off the monolithic solution")
+    };
+    let explicit = vbi(&["cosim", "--vehicle", "wheel", "--t-end", "0.6"]);
+    ok(&explicit);
+    let err = String::from_utf8_lossy(&explicit.stderr);
+    assert!(
+        err.contains("off the monolithic solution") && err.contains("--coupling iqn-ils"),
+        "{err}"
+    );
+    let iqn = [
+        "cosim",
+        "--vehicle",
+        "wheel",
+        "--t-end",
+        "0.6",
+        "--coupling",
+        "iqn-ils",
+    ];
+    assert!(!warned(&[&iqn[..], &["--macro-step", "0.002"]].concat()));
+    assert!(!warned(&["cosim", "--t-end", "0.6"]));
+}

@@ -411,7 +411,10 @@ pub fn refuse_scenario_flags(s: &ScenarioArgs, bridge: Option<&BridgeArgs>) -> R
     Ok(())
 }
 
-/// Prints the comparison with the monolithic counterpart of the system, or why there is none.
+/// The relative error (w_mid, u over their peaks) above which `vbi cosim` warns that the result
+/// is not an answer.
+const LARGE_ERROR: f64 = 0.05;
+
 /// Prints the comparison with the monolithic reference and returns the reference (None when
 /// there is none).
 fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::TimeSeries>> {
@@ -436,6 +439,15 @@ fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::T
     let cmp = Comparison::of_columns(res, &r, None, &c.w_column, c.u_column.as_deref(), 1);
     print_comparison(&cmp);
     super::coupling::print_true_error(&cmp, res.stats.estimate);
+    if cmp.rel() > LARGE_ERROR {
+        eprintln!(
+            "warning: the co-simulation is {:.1} % off the monolithic solution (w_mid, u over their \
+             peaks): this macro step does not resolve the coupling; for the stiff wheel-rail contact \
+             take --coupling iqn-ils (or iterative, jacobian) or a shorter --macro-step (README: \
+             implicit coupling for the stiff contact)",
+            100.0 * cmp.rel()
+        );
+    }
     if c.kind == VehicleKind::RailCar {
         if let Some(w) = spurious_lift_offs(res, &r, &c.scenario) {
             eprintln!("warning: {w}");
@@ -461,8 +473,8 @@ fn spurious_lift_offs(
     (n > 0 && !ref_lifts).then(|| {
         format!(
             "the monolithic RailCar keeps contact throughout, so the co-simulation's {n} lift-offs are \
-             the coupling's instability (the stiff wheel-rail contact, sqrt(k_h/M_w) = {f:.0} Hz): take a \
-             shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
+             the coupling's instability (the stiff wheel-rail contact, sqrt(k_h/M_w) = {f:.0} Hz): take \
+             --coupling iqn-ils, a shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
         )
     })
 }
