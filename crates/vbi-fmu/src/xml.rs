@@ -86,8 +86,19 @@ pub fn default_stop_time() -> f64 {
 /// The modelDescription.xml text of `kind`.
 pub fn model_description(kind: ModelKind) -> String {
     let t: Table = kind.table();
-    let id = kind.identifier();
     let mut x = String::new();
+    write_header(&mut x, kind);
+    write_units(&mut x, &t);
+    write_log_categories_and_experiment(&mut x);
+    write_variables(&mut x, &t);
+    write_structure(&mut x, &t);
+    let _ = writeln!(x, "</fmiModelDescription>");
+    x
+}
+
+/// The XML declaration, the generator comment, `fmiModelDescription` and `CoSimulation`.
+fn write_header(x: &mut String, kind: ModelKind) {
+    let id = kind.identifier();
     let _ = writeln!(x, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
     let _ = writeln!(
         x,
@@ -122,6 +133,10 @@ pub fn model_description(kind: ModelKind) -> String {
         dd = kind.new_model().provides_directional_derivative(),
         ver = env!("CARGO_PKG_VERSION"),
     );
+}
+
+/// The `UnitDefinitions` of the units the table uses.
+fn write_units(x: &mut String, t: &Table) {
     let used: Vec<&str> = t.vars().iter().map(|v| v.unit).collect();
     let _ = writeln!(x, "  <UnitDefinitions>");
     for (name, kg, m, s) in UNITS {
@@ -143,6 +158,10 @@ pub fn model_description(kind: ModelKind) -> String {
         );
     }
     let _ = writeln!(x, "  </UnitDefinitions>");
+}
+
+/// The `LogCategories` and the `DefaultExperiment`.
+fn write_log_categories_and_experiment(x: &mut String) {
     let _ = writeln!(x, "  <LogCategories>");
     for (name, d) in LOG_CATEGORIES {
         let _ = writeln!(
@@ -157,6 +176,10 @@ pub fn model_description(kind: ModelKind) -> String {
         r#"  <DefaultExperiment startTime="0" stopTime="{}" stepSize="0.002"/>"#,
         default_stop_time()
     );
+}
+
+/// The `ModelVariables`, one `ScalarVariable` per table row.
+fn write_variables(x: &mut String, t: &Table) {
     let _ = writeln!(x, "  <ModelVariables>");
     for (i, v) in t.vars().iter().enumerate() {
         let _ = writeln!(x, "    <!-- index {} -->", i + 1);
@@ -198,6 +221,10 @@ pub fn model_description(kind: ModelKind) -> String {
         );
     }
     let _ = writeln!(x, "  </ModelVariables>");
+}
+
+/// The `ModelStructure`: outputs and initial unknowns with their dependencies.
+fn write_structure(x: &mut String, t: &Table) {
     let _ = writeln!(x, "  <ModelStructure>");
     let outputs: Vec<_> = t
         .vars()
@@ -211,7 +238,7 @@ pub fn model_description(kind: ModelKind) -> String {
                 x,
                 r#"      <Unknown index="{}" dependencies="{}"/>"#,
                 t.index_of(v.name).unwrap_or(0),
-                join(&input_dependencies(&t, v))
+                join(&input_dependencies(t, v))
             );
         }
         let _ = writeln!(x, "    </Outputs>");
@@ -221,14 +248,12 @@ pub fn model_description(kind: ModelKind) -> String {
                 x,
                 r#"      <Unknown index="{}" dependencies="{}"/>"#,
                 t.index_of(v.name).unwrap_or(0),
-                join(&initial_dependencies(&t, v))
+                join(&initial_dependencies(t, v))
             );
         }
         let _ = writeln!(x, "    </InitialUnknowns>");
     }
     let _ = writeln!(x, "  </ModelStructure>");
-    let _ = writeln!(x, "</fmiModelDescription>");
-    x
 }
 
 /// ModelVariables indices of the inputs that output `v` depends on directly (its table row's
