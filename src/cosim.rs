@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::master::system::SystemSpec;
+use crate::master::system::{ComponentSpec, SystemSpec};
 use crate::master::{BondEnergy, MasterOptions, PowerBond, Stats};
 use crate::physics::Outputs;
 use crate::scenario::Scenario;
@@ -699,20 +699,39 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
         }
     };
     let (bn, vn) = (&spec.components[b].name, &spec.components[v].name);
-    let mut expected: Vec<(String, String)> = ["F", "x", "vx"]
-        .iter()
-        .map(|p| (format!("{vn}.contact.{p}"), format!("{bn}.contact.{p}")))
-        .collect();
-    if kind == VehicleKind::Oscillator {
-        expected.extend(
-            ["w", "v"]
-                .iter()
-                .map(|p| (format!("{bn}.contact.{p}"), format!("{vn}.contact.{p}"))),
-        );
-    }
-    let mut given: Vec<(String, String)> = spec
-        .connections
-        .iter()
+    check_contact_connections(spec, bn, vn, kind == VehicleKind::Oscillator)?;
+    let mut sc = Scenario::default();
+    let bridge = bridge_case(&mut sc, &spec.components[b])?;
+    vehicle_case(&mut sc, kind, &spec.components[v])?;
+    own_parameters(&mut sc)?;
+    let w_column = midspan_column(spec, bn)?;
+    let u_column = match kind {
+        VehicleKind::Oscillator => recorded_column(spec, &format!("{vn}.u")),
+        VehicleKind::Force | VehicleKind::RailCar => None,
+    };
+    Ok(ReferenceCase {
+        scenario: sc,
+        kind,
+        bridge,
+        w_column,
+        u_column,
+    })
+}
+
+/// Refuses connections other than the contract's one contact between vehicle `vn` and Bridge
+/// `bn`: F, x, vx to the Bridge and, for a vehicle that follows the deck (`back`), w, v back.
+fn check_contact_connections(
+    spec: &SystemSpec,
+    bn: &str,
+    vn: &str,
+    back: bool,
+) -> std::result::Result<(), String> {
+    let forward =
+        ["F", "x", "vx"].map(|p| (format!("{vn}.contact.{p}"), format!("{bn}.contact.{p}")));
+    let backward = ["w", "v"].map(|p| (format!("{bn}.contact.{p}"), format!("{vn}.contact.{p}")));
+    let n = if back { 5 } else { 3 };
+    let mut expected: Vec<(String, String)> = forward.into_iter().chain(backward).take(n).collect();
+    let mut given: Vec<(String, String)> = (spec.connections.iter())
         .map(|c| (c.from.clone(), c.to.clone()))
         .collect();
     given.sort();
@@ -720,13 +739,16 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
     if given != expected {
         return Err("its connections are not the Bridge-vehicle coupling of the contract".into());
     }
-    let mut sc = Scenario::default();
-    let bridge = bridge_case(&mut sc, &spec.components[b])?;
-    for (k, &x) in spec.components[v]
-        .parameters
-        .iter()
-        .chain(&spec.components[v].optional_parameters)
-    {
+    Ok(())
+}
+
+/// Sets the vehicle (or moving force) of `sc` from the parameters of vehicle component `c`.
+fn vehicle_case(
+    sc: &mut Scenario,
+    kind: VehicleKind,
+    c: &ComponentSpec,
+) -> std::result::Result<(), String> {
+    for (k, &x) in c.parameters.iter().chain(&c.optional_parameters) {
         match (kind, k.as_str()) {
             (_, "v") => sc.speed_kmh = 3.6 * x,
             (_, "x0") => sc.x0 = x,
@@ -744,27 +766,27 @@ pub fn reference_case(spec: &SystemSpec) -> std::result::Result<ReferenceCase, S
             }
         }
     }
+    Ok(())
+}
+
+/// Names the scenario built from a system's parameters and checks it.
+pub(crate) fn own_parameters(sc: &mut Scenario) -> std::result::Result<(), String> {
     sc.name = Some("the system's own parameters".into());
     sc.validate()
-        .map_err(|e| format!("its parameters are not a valid case ({e})"))?;
-    let col = |var: String| {
-        spec.record
-            .iter()
-            .find(|r| r.variable == var)
-            .map(|r| r.column.clone())
-    };
-    let w_column = col(format!("{bn}.midspan.w")).ok_or("it records no midspan.w of the Bridge")?;
-    let u_column = match kind {
-        VehicleKind::Oscillator => col(format!("{vn}.u")),
-        VehicleKind::Force | VehicleKind::RailCar => None,
-    };
-    Ok(ReferenceCase {
-        scenario: sc,
-        kind,
-        bridge,
-        w_column,
-        u_column,
-    })
+        .map_err(|e| format!("its parameters are not a valid case ({e})"))
+}
+
+/// The column a system records variable `var` in.
+pub(crate) fn recorded_column(spec: &SystemSpec, var: &str) -> Option<String> {
+    (spec.record.iter())
+        .find(|r| r.variable == var)
+        .map(|r| r.column.clone())
+}
+
+/// The column of Bridge `bn`'s midspan deflection (the comparison needs it).
+pub(crate) fn midspan_column(spec: &SystemSpec, bn: &str) -> std::result::Result<String, String> {
+    recorded_column(spec, &format!("{bn}.midspan.w"))
+        .ok_or_else(|| "it records no midspan.w of the Bridge".into())
 }
 
 /// Sets the bridge of `sc` from the parameters of a vbi-cosim Bridge component; returns the

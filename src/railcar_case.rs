@@ -104,22 +104,14 @@ pub fn reference_case(spec: &SystemSpec, guids: &[String]) -> Result<ReferenceCa
     let c0 = &cars[0];
     (sc.railcar, sc.speed_kmh, sc.x0, sc.g) = (c0.params.clone(), 3.6 * c0.v, c0.x0, c0.g);
     (sc.cars, sc.car_length) = (cars.len(), car_length);
-    sc.name = Some("the system's own parameters".into());
-    sc.validate()
-        .map_err(|e| format!("its parameters are not a valid case ({e})"))?;
-    let col = |var: String| {
-        spec.record
-            .iter()
-            .find(|r| r.variable == var)
-            .map(|r| r.column.clone())
-    };
-    let w_column = col(format!("{bn}.midspan.w")).ok_or("it records no midspan.w of the Bridge")?;
+    crate::cosim::own_parameters(&mut sc)?;
+    let w_column = crate::cosim::midspan_column(spec, bn)?;
     Ok(ReferenceCase {
         scenario: sc.for_kind(VehicleKind::RailCar),
         kind: VehicleKind::RailCar,
         bridge,
         w_column,
-        u_column: col(format!("{}.z_c", c0.name)),
+        u_column: crate::cosim::recorded_column(spec, &format!("{}.z_c", c0.name)),
     })
 }
 
