@@ -1,7 +1,7 @@
 //! `vbi cosim`: the scenario as a co-simulation of the Bridge and Vehicle FMUs through their C ABI,
 //! coupled by the Rust master, with the comparison against the monolithic solution.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 
@@ -230,13 +230,9 @@ pub fn run(a: CosimArgs) -> Result<()> {
     let sc = a.scenario.scenario()?;
     let kind: VehicleKind = a.scenario.vehicle.into();
     let bridge = a.bridge.kind()?;
-    if let BridgeKind::Fe(_) = &bridge {
-        if a.scenario.modes.is_some() {
-            return Err(Error::param(
-                "--modes",
-                "applies to --bridge modal only (the FE bridge takes --elements)",
-            ));
-        }
+    if matches!(bridge, BridgeKind::Fe(_)) && a.scenario.modes.is_some() {
+        let why = "applies to --bridge modal only (the FE bridge takes --elements)";
+        return Err(Error::param("--modes", why));
     }
     let setup = a.system.setup(&sc, kind, bridge, a.scenario.t_end)?;
     let case_sc = setup.case.as_ref().map(|c| &c.scenario).unwrap_or(&sc);
@@ -246,16 +242,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     super::check_output("--out", a.out.as_deref())?;
     super::check_output("--plot", a.plot.as_deref())?;
     if a.plot.is_some() {
-        let cols = setup.spec.columns();
-        if let Some(c) = ["w_mid", "x", "F"]
-            .iter()
-            .find(|c| !cols.iter().any(|x| x == *c))
-        {
-            return Err(Error::param(
-                "--plot",
-                format!("needs the recorded columns w_mid, x and F; the system records no `{c}`"),
-            ));
-        }
+        check_plot_columns(&setup.spec)?;
     }
     let mut opts = MasterOptions {
         algorithm: a.algorithm.into(),
@@ -296,25 +283,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     );
     super::coupling::print_summary(&res, &opts);
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
-        let mut summary = Summary::of(&ts, &c.scenario, c.kind);
-        if c.kind == VehicleKind::RailCar {
-            // The RailCar FMUs count every lift-off; the sampled first-wheelset force would not.
-            summary.contact.wheels = false;
-            super::simulate::print_summary(&summary);
-            let (n, first) = crate::cosim::recorded_lift_offs(&res);
-            let text = match first {
-                Some(t) => format!(
-                    "{n} lift-off(s) counted by the RailCar FMUs, the first by t = {t:.4} s (the FMU warnings below have each time)"
-                ),
-                None => "none (every wheelset stays on the rail)".into(),
-            };
-            println!("  loss of wheel-rail contact          : {text}");
-        } else {
-            super::simulate::print_summary(&summary);
-            if c.kind == VehicleKind::Oscillator && c.scenario.vehicle.has_wheel() {
-                print_wheel_reports(&res.contact_losses);
-            }
-        }
+        print_run_summary(&res, &ts, c);
     }
     print_fmu_warnings(&res.warnings);
     let reference = if a.no_compare {
@@ -323,15 +292,9 @@ pub fn run(a: CosimArgs) -> Result<()> {
         compare(&res, &setup)?
     };
     if let (Some(p), Some(ts)) = (&a.plot, res.time_series()) {
-        let (fsc, fkind, fbridge) = match &setup.case {
-            Ok(c) => (&c.scenario, c.kind, c.bridge),
-            Err(_) => (&sc, kind, bridge),
-        };
+        let fallback = (&sc, kind, bridge);
         let scheme = (opts.algorithm, opts.extrapolation, grid.dt);
-        let fig =
-            crate::figures::cosim_figure(fsc, fkind, &fbridge, scheme, &ts, reference.as_ref());
-        crate::plot::write_svg(p, &fig)?;
-        println!("wrote {}", p.display());
+        write_plot(p, &setup, fallback, scheme, &ts, reference.as_ref())?;
     }
     if let Some(p) = &a.out {
         let missing_u = if kind == VehicleKind::Force {
@@ -343,6 +306,64 @@ pub fn run(a: CosimArgs) -> Result<()> {
         println!("wrote {} ({rows} rows)", p.display());
     }
     Ok(())
+}
+
+/// The physical summary of a run with a monolithic counterpart (as `vbi simulate` prints it),
+/// with the FMUs' own lift-off counts.
+fn print_run_summary(res: &CosimResult, ts: &crate::simulate::TimeSeries, c: &ReferenceCase) {
+    let mut summary = Summary::of(ts, &c.scenario, c.kind);
+    if c.kind == VehicleKind::RailCar {
+        // The RailCar FMUs count every lift-off; the sampled first-wheelset force would not.
+        summary.contact.wheels = false;
+        super::simulate::print_summary(&summary);
+        let (n, first) = crate::cosim::recorded_lift_offs(res);
+        let text = match first {
+            Some(t) => format!(
+                "{n} lift-off(s) counted by the RailCar FMUs, the first by t = {t:.4} s (the FMU warnings below have each time)"
+            ),
+            None => "none (every wheelset stays on the rail)".into(),
+        };
+        println!("  loss of wheel-rail contact          : {text}");
+    } else {
+        super::simulate::print_summary(&summary);
+        if c.kind == VehicleKind::Oscillator && c.scenario.vehicle.has_wheel() {
+            print_wheel_reports(&res.contact_losses);
+        }
+    }
+}
+
+/// `--plot`: the co-simulation figure against the reference (when there is one).
+fn write_plot(
+    p: &Path,
+    setup: &Setup,
+    fallback: (&Scenario, VehicleKind, BridgeKind),
+    scheme: (Algorithm, usize, f64),
+    ts: &crate::simulate::TimeSeries,
+    reference: Option<&crate::simulate::TimeSeries>,
+) -> Result<()> {
+    let (fsc, fkind, fbridge) = match &setup.case {
+        Ok(c) => (&c.scenario, c.kind, c.bridge),
+        Err(_) => fallback,
+    };
+    let fig = crate::figures::cosim_figure(fsc, fkind, &fbridge, scheme, ts, reference);
+    crate::plot::write_svg(p, &fig)?;
+    println!("wrote {}", p.display());
+    Ok(())
+}
+
+/// `--plot` draws w_mid, the contact position and force: the system must record them.
+fn check_plot_columns(spec: &SystemSpec) -> Result<()> {
+    let cols = spec.columns();
+    match ["w_mid", "x", "F"]
+        .iter()
+        .find(|c| !cols.iter().any(|x| x == *c))
+    {
+        Some(c) => Err(Error::param(
+            "--plot",
+            format!("needs the recorded columns w_mid, x and F; the system records no `{c}`"),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// The Vehicle FMUs' own count of their losses of contact (exact times inside their steps).
