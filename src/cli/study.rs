@@ -86,6 +86,60 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
     }
     let sc = a.scenario.scenario()?;
     let kind: VehicleKind = a.scenario.vehicle.into();
+    let steps = macro_steps(&a)?;
+    let setup = a.system.setup(
+        &sc,
+        kind,
+        crate::simulate::BridgeKind::Modal,
+        a.scenario.t_end,
+    )?;
+    let case = setup.case.map_err(|why| {
+        Error::param(
+            "--system",
+            format!("the study needs a monolithic reference and this system has none: {why}"),
+        )
+    })?;
+    let (spec, notes) = (setup.spec, setup.notes);
+    let schemes = schemes(&a)?;
+    std::fs::create_dir_all(&a.out_dir)
+        .map_err(|e| Error::io(format!("cannot create {}", a.out_dir.display()), e))?;
+    let n_fixed = schemes.iter().filter(|s| s.adaptive.is_none()).count();
+    let total = (steps.len() * n_fixed + schemes.len() - n_fixed) as u64;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} co-simulations {elapsed}")
+            .map_err(|e| Error::Msg(e.to_string()))?,
+    );
+    let o = StudyOptions {
+        t_end: Some(setup.t_end),
+        output_interval: a.output_interval,
+        tol: a.tol,
+        max_iter: a.max_iter,
+    };
+    let rows = crate::study::run_schemes(&case, &spec, &steps, &schemes, &o, || bar.inc(1));
+    bar.finish_and_clear();
+    let rows = rows?;
+    print_header(&case, &spec, &notes);
+    print!("{}", crate::study::table(&rows));
+    print_stability(&rows);
+    print_pareto(&rows);
+    let csv = a.out_dir.join("step_size.csv");
+    let svg = a.out_dir.join("step_size.svg");
+    let pareto = a.out_dir.join("step_size_pareto.svg");
+    crate::study::write_csv(&rows, &csv)?;
+    crate::study::write_svg(&rows, &svg)?;
+    crate::study::write_pareto_svg(&rows, &pareto)?;
+    println!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        svg.display(),
+        pareto.display()
+    );
+    Ok(())
+}
+
+/// The macro steps of the study: `--steps`, or `--h-max` halved down to `--h-min` (30 at most).
+fn macro_steps(a: &StepSizeArgs) -> Result<Vec<f64>> {
     let steps = match &a.steps {
         Some(s) => s.clone(),
         None => {
@@ -115,19 +169,13 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
             ));
         }
     }
-    let setup = a.system.setup(
-        &sc,
-        kind,
-        crate::simulate::BridgeKind::Modal,
-        a.scenario.t_end,
-    )?;
-    let case = setup.case.map_err(|why| {
-        Error::param(
-            "--system",
-            format!("the study needs a monolithic reference and this system has none: {why}"),
-        )
-    })?;
-    let (spec, notes) = (setup.spec, setup.notes);
+    Ok(steps)
+}
+
+/// Every scheme of the study: each coupling × algorithm × extrapolation, fixed and at each
+/// `--adaptive-tols` (the Jacobian scheme with Jacobi only: it steps every component from the
+/// same point).
+fn schemes(a: &StepSizeArgs) -> Result<Vec<Scheme>> {
     for (f, t) in std::iter::once(("--tol", a.tol))
         .chain(a.adaptive_tols.iter().map(|&t| ("--adaptive-tols", t)))
     {
@@ -154,31 +202,22 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
             }
         }
     }
-    std::fs::create_dir_all(&a.out_dir)
-        .map_err(|e| Error::io(format!("cannot create {}", a.out_dir.display()), e))?;
-    let n_fixed = schemes.iter().filter(|s| s.adaptive.is_none()).count();
-    let total = (steps.len() * n_fixed + schemes.len() - n_fixed) as u64;
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} co-simulations {elapsed}")
-            .map_err(|e| Error::Msg(e.to_string()))?,
-    );
-    let o = StudyOptions {
-        t_end: Some(setup.t_end),
-        output_interval: a.output_interval,
-        tol: a.tol,
-        max_iter: a.max_iter,
-    };
-    let rows = crate::study::run_schemes(&case, &spec, &steps, &schemes, &o, || bar.inc(1));
-    bar.finish_and_clear();
-    let rows = rows?;
+    Ok(schemes)
+}
+
+/// The study's header: case, notes, restarts and the legend of the table.
+fn print_header(
+    case: &crate::cosim::ReferenceCase,
+    spec: &crate::master::system::SystemSpec,
+    notes: &[String],
+) {
     println!(
         "vbi study step-size: {} at {} km/h, {} mode(s); error against monolithic RK45 (rtol 1e-11)",
         case.kind.name(),
         crate::cosim::short(case.scenario.speed_kmh),
         case.scenario.bridge.n_modes
     );
-    for n in &notes {
+    for n in notes {
         println!("  note: {n}");
     }
     if spec.restart_times.is_empty() {
@@ -191,22 +230,6 @@ fn step_size(a: StepSizeArgs) -> Result<()> {
     }
     println!("  rel = max(err w_mid / peak w_mid, err u / peak u); \"span\" = while the vehicle is on the span; est = the master's error estimate");
     println!("  peak w % / peak F % = error of the peak of w_mid / of the contact force; iter = coupled evaluations per step");
-    print!("{}", crate::study::table(&rows));
-    print_stability(&rows);
-    print_pareto(&rows);
-    let csv = a.out_dir.join("step_size.csv");
-    let svg = a.out_dir.join("step_size.svg");
-    let pareto = a.out_dir.join("step_size_pareto.svg");
-    crate::study::write_csv(&rows, &csv)?;
-    crate::study::write_svg(&rows, &svg)?;
-    crate::study::write_pareto_svg(&rows, &pareto)?;
-    println!(
-        "wrote {}, {} and {}",
-        csv.display(),
-        svg.display(),
-        pareto.display()
-    );
-    Ok(())
 }
 
 /// The largest stable H of each scheme (stable: finished, finite, error below the peak).
