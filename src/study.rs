@@ -533,37 +533,16 @@ pub fn write_svg(rows: &[StudyRow], path: &Path) -> Result<()> {
     if pos.is_empty() {
         return Err(Error::Msg("nothing to plot".into()));
     }
-    let hmin = pos.iter().map(|r| r.h).fold(f64::INFINITY, f64::min);
-    let hmax = pos.iter().map(|r| r.h).fold(0.0, f64::max);
-    let emin = pos
-        .iter()
-        .map(|r| r.all.rel())
-        .fold(f64::INFINITY, f64::min);
-    let emax = pos.iter().map(|r| r.all.rel()).fold(0.0, f64::max);
+    let (hmin, hmax) = range(pos.iter().map(|r| r.h));
+    let (emin, emax) = range(pos.iter().map(|r| r.all.rel()));
     let root = SVGBackend::new(path, (900, 650)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(e.to_string()))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Co-simulation error vs macro step (relative to peak, whole run)",
-            ("sans-serif", 20),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(
-            (hmin / 1.5..hmax * 1.5).log_scale(),
-            (emin / 3.0..emax * 6.0).log_scale(),
-        )
-        .map_err(|e| plot_err(e.to_string()))?;
-    chart
-        .configure_mesh()
-        .x_desc("macro step H (s)")
-        .x_labels(6)
-        .y_labels(10)
-        .y_desc("max relative error")
-        .x_label_formatter(&|x| format!("{x:.1e}"))
-        .y_label_formatter(&|y| format!("{y:.0e}"))
-        .draw()
+    let root = (root.titled(
+        "Co-simulation error vs macro step (relative to peak, whole run)",
+        ("sans-serif", 20),
+    ))
+    .map_err(|e| plot_err(e.to_string()))?;
+    let mut chart = error_chart(&root, (hmin, hmax), (emin, emax), "macro step H (s)")
         .map_err(|e| plot_err(e.to_string()))?;
     let mut schemes: Vec<String> = pos.iter().map(|r| r.scheme()).collect();
     schemes.dedup();
@@ -622,6 +601,43 @@ pub fn write_svg(rows: &[StudyRow], path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A log–log panel of the relative error (y) against `x_desc` over the data ranges (padded), as
+/// both study plots draw it.
+fn error_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    (xmin, xmax): (f64, f64),
+    (emin, emax): (f64, f64),
+    x_desc: &str,
+) -> std::result::Result<LogChart<'a, 'b>, Box<dyn std::error::Error + 'a>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (xmin / 1.5..xmax * 1.5).log_scale(),
+            (emin / 3.0..emax * 6.0).log_scale(),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("max relative error")
+        .x_labels(6)
+        .y_labels(10)
+        .x_label_formatter(&|x| format!("{x:.1e}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .draw()?;
+    Ok(chart)
+}
+
+type LogChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<
+        plotters::coord::combinators::LogCoord<f64>,
+        plotters::coord::combinators::LogCoord<f64>,
+    >,
+>;
+
 /// The two costs of the Pareto plot: every FMI call, and the stepping loop's wall time (s).
 /// A measure of a run's cost.
 type CostOf = fn(&StudyRow) -> f64;
@@ -658,24 +674,7 @@ pub fn write_pareto_svg(rows: &[StudyRow], path: &Path) -> Result<()> {
     let (emin, emax) = range(ok.iter().map(|r| r.all.rel()));
     for (panel, (name, cost)) in panels.iter().zip(COSTS) {
         let (cmin, cmax) = range(ok.iter().map(|r| cost(r)));
-        let mut chart = ChartBuilder::on(panel)
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(
-                (cmin / 1.5..cmax * 1.5).log_scale(),
-                (emin / 3.0..emax * 6.0).log_scale(),
-            )
-            .map_err(|e| plot_err(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .x_desc(name)
-            .y_desc("max relative error")
-            .x_labels(6)
-            .y_labels(10)
-            .x_label_formatter(&|x| format!("{x:.1e}"))
-            .y_label_formatter(&|y| format!("{y:.0e}"))
-            .draw()
+        let mut chart = error_chart(panel, (cmin, cmax), (emin, emax), name)
             .map_err(|e| plot_err(e.to_string()))?;
         for (i, label) in labels.iter().enumerate() {
             let pts: Vec<(f64, f64)> = (ok.iter())
