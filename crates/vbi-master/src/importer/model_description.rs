@@ -150,31 +150,7 @@ impl ModelDescription {
                 "modelDescription.xml: no <CoSimulation> element (not a Co-Simulation FMU)".into(),
             )
         })?;
-        let model_identifier = cs
-            .attribute("modelIdentifier")
-            .filter(|s| !s.is_empty())
-            .ok_or_else(|| {
-                Error::Fmi("modelDescription.xml: <CoSimulation> has no modelIdentifier".into())
-            })?
-            .to_string();
-        if model_identifier.contains(['/', '\\']) || model_identifier.contains("..") {
-            return Err(Error::Fmi(format!(
-                "modelDescription.xml: modelIdentifier \"{model_identifier}\" is not a valid file name"
-            )));
-        }
-        let co_simulation = CoSimulation {
-            model_identifier,
-            can_handle_variable_communication_step_size: bool_attr(
-                cs,
-                "canHandleVariableCommunicationStepSize",
-            )?,
-            can_interpolate_inputs: bool_attr(cs, "canInterpolateInputs")?,
-            max_output_derivative_order: num_attr(cs, "maxOutputDerivativeOrder", "CoSimulation")?
-                .unwrap_or(0),
-            can_get_and_set_fmu_state: bool_attr(cs, "canGetAndSetFMUstate")?,
-            can_serialize_fmu_state: bool_attr(cs, "canSerializeFMUstate")?,
-            provides_directional_derivative: bool_attr(cs, "providesDirectionalDerivative")?,
-        };
+        let co_simulation = parse_co_simulation(cs)?;
         let default_experiment = match child("DefaultExperiment") {
             None => DefaultExperiment::default(),
             Some(d) => DefaultExperiment {
@@ -190,36 +166,12 @@ impl ModelDescription {
                 variables.push(parse_variable(sv)?);
             }
         }
-        let mut output_dependencies = HashMap::new();
-        if let Some(outs) =
-            child("ModelStructure").and_then(|m| m.children().find(|n| n.has_tag_name("Outputs")))
-        {
-            let vr_of = |idx: &str| -> Result<u32> {
-                idx.parse::<usize>()
-                    .ok()
-                    .and_then(|i| i.checked_sub(1))
-                    .and_then(|i| variables.get(i))
-                    .map(|v| v.value_reference)
-                    .ok_or_else(|| {
-                        Error::Fmi(format!(
-                            "modelDescription.xml: ModelStructure refers to variable index {idx}, \
-                             which does not exist"
-                        ))
-                    })
-            };
-            for u in outs.children().filter(|n| n.has_tag_name("Unknown")) {
-                let vr = vr_of(u.attribute("index").unwrap_or(""))?;
-                let deps = match u.attribute("dependencies") {
-                    None => None,
-                    Some(d) => Some(
-                        d.split_whitespace()
-                            .map(vr_of)
-                            .collect::<Result<Vec<_>>>()?,
-                    ),
-                };
-                output_dependencies.insert(vr, deps);
-            }
-        }
+        let structure = child("ModelStructure");
+        let outputs = structure.and_then(|m| m.children().find(|n| n.has_tag_name("Outputs")));
+        let output_dependencies = match outputs {
+            Some(outs) => parse_output_dependencies(outs, &variables)?,
+            None => HashMap::new(),
+        };
         let mut by_name = HashMap::with_capacity(variables.len());
         for (i, v) in variables.iter().enumerate() {
             if by_name.insert(v.name.clone(), i).is_some() {
@@ -245,6 +197,70 @@ impl ModelDescription {
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
         self.by_name.get(name).map(|&i| &self.variables[i])
     }
+}
+
+/// The `<CoSimulation>` element: the model identifier (a plain file name) and the capabilities.
+fn parse_co_simulation(cs: roxmltree::Node) -> Result<CoSimulation> {
+    let model_identifier = cs
+        .attribute("modelIdentifier")
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| {
+            Error::Fmi("modelDescription.xml: <CoSimulation> has no modelIdentifier".into())
+        })?
+        .to_string();
+    if model_identifier.contains(['/', '\\']) || model_identifier.contains("..") {
+        return Err(Error::Fmi(format!(
+            "modelDescription.xml: modelIdentifier \"{model_identifier}\" is not a valid file name"
+        )));
+    }
+    Ok(CoSimulation {
+        model_identifier,
+        can_handle_variable_communication_step_size: bool_attr(
+            cs,
+            "canHandleVariableCommunicationStepSize",
+        )?,
+        can_interpolate_inputs: bool_attr(cs, "canInterpolateInputs")?,
+        max_output_derivative_order: num_attr(cs, "maxOutputDerivativeOrder", "CoSimulation")?
+            .unwrap_or(0),
+        can_get_and_set_fmu_state: bool_attr(cs, "canGetAndSetFMUstate")?,
+        can_serialize_fmu_state: bool_attr(cs, "canSerializeFMUstate")?,
+        provides_directional_derivative: bool_attr(cs, "providesDirectionalDerivative")?,
+    })
+}
+
+/// The `<Outputs>` of `<ModelStructure>`: each output's value reference and the value references
+/// it depends on (None: the attribute is absent, i.e. every input).
+fn parse_output_dependencies(
+    outs: roxmltree::Node,
+    variables: &[ScalarVariable],
+) -> Result<HashMap<u32, Option<Vec<u32>>>> {
+    let mut output_dependencies = HashMap::new();
+    let vr_of = |idx: &str| -> Result<u32> {
+        idx.parse::<usize>()
+            .ok()
+            .and_then(|i| i.checked_sub(1))
+            .and_then(|i| variables.get(i))
+            .map(|v| v.value_reference)
+            .ok_or_else(|| {
+                Error::Fmi(format!(
+                    "modelDescription.xml: ModelStructure refers to variable index {idx}, \
+                     which does not exist"
+                ))
+            })
+    };
+    for u in outs.children().filter(|n| n.has_tag_name("Unknown")) {
+        let vr = vr_of(u.attribute("index").unwrap_or(""))?;
+        let deps = match u.attribute("dependencies") {
+            None => None,
+            Some(d) => Some(
+                d.split_whitespace()
+                    .map(vr_of)
+                    .collect::<Result<Vec<_>>>()?,
+            ),
+        };
+        output_dependencies.insert(vr, deps);
+    }
+    Ok(output_dependencies)
 }
 
 fn parse_variable(sv: roxmltree::Node) -> Result<ScalarVariable> {
