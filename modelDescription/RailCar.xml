@@ -4,7 +4,7 @@
   fmiVersion="2.0"
   modelName="RailCar"
   guid="{5b2e9c4d-7a13-4f6e-8d20-c9e1a3f7b5d4}"
-  description="10-DOF rail vehicle (body, two bogies, four wheelsets; primary, secondary and unilateral Hertz contact springs) on four moving contacts, exact step with lift-off located"
+  description="10-DOF rail vehicle (body, two bogies, four wheelsets; primary, secondary and unilateral Hertz contact springs) on four moving contacts, exact step with lift-off located. fmi2GetDirectionalDerivative gives the step response: after fmi2DoStep(t, h), the derivatives of the outputs at t + h with respect to each input held shifted by a constant over that step; before any step, the direct feedthrough"
   version="0.1.0"
   generationTool="vbi-cosim 0.1.0"
   variableNamingConvention="structured"
@@ -20,7 +20,7 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
   <UnitDefinitions>
     <Unit name="kg">
       <BaseUnit kg="1"/>

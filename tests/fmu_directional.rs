@@ -220,6 +220,56 @@ fn wheel_vehicle_step_response_matches_central_differences() {
     }
 }
 
+/// The RailCar's four rails at step `n` (`vrs`: contact[k].w, contact[k].v): w with its own
+/// derivatives (`own`, as the master's interpolation sends them) or moved by its rate v.
+fn railcar_inputs(vrs: &[(u32, u32)], n: usize, own: bool) -> Vec<In> {
+    (vrs.iter().enumerate())
+        .flat_map(|(k, &(w, v))| {
+            let s = (n as f64 * 0.3 + k as f64).sin();
+            [
+                In {
+                    vr: w,
+                    value: 2e-5 * s,
+                    d1: own.then_some(1e-4 * (k as f64 - 1.5)),
+                    d2: own.then_some(-0.1),
+                },
+                In {
+                    vr: v,
+                    value: 1e-3 * s,
+                    d1: (!own).then_some(0.05),
+                    d2: None,
+                },
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn railcar_step_response_matches_central_differences() {
+    // DESIGN.md §2's coach pressed on the rails by gravity: every wheelset stays in contact
+    // (its gap P = 8.6e4 N against k_h · 2e-5 m = 3.2e4 N), where the car is linear. The rails
+    // with their own derivatives (contact[k].v then does not act) and moved by their rates.
+    for own in [true, false] {
+        let mut i = instance("RailCar.fmu", &[]);
+        let vrs: Vec<(u32, u32)> = (1..=4)
+            .map(|k| {
+                let w = i.real_vr(&format!("contact[{k}].w")).unwrap();
+                (w, i.real_vr(&format!("contact[{k}].v")).unwrap())
+            })
+            .collect();
+        let t = warm(&mut i, 7, 1e-3, |n| railcar_inputs(&vrs, n, own));
+        let eps: Vec<f64> = (0..4).flat_map(|_| [1e-8, 1e-6]).collect();
+        for h in [1e-4, 1e-3, 2e-3, 0.01] {
+            let what = format!("RailCar h = {h}, own derivatives {own}");
+            let n = check_step(&mut i, t, h, &railcar_inputs(&vrs, 7, own), &eps, &what);
+            // Each rail moves its F, the body's z_c, theta_c, a_c, both bogies and its wheelset;
+            // v moves most of them too where it is the rail's rate (less at h = 0.1 ms).
+            let want = if own { 4 * 8 } else { 6 * 8 };
+            assert!(n >= want, "{what}: only {n} non-zero derivatives");
+        }
+    }
+}
+
 #[test]
 fn bridge_step_response_matches_central_differences() {
     for (file, n_modes) in [

@@ -10,7 +10,7 @@
 //! `contact[k].w` set by the importer or else `contact[k].v` (the rate the Bridge reports), ẅ_k
 //! likewise; a lift-off or touch-down is located inside the step and logged with its time.
 
-use crate::adapter::{Ctx, Glue, LogLine, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, LogLine, Mask, Params, StepRecord, TableModel};
 use crate::model::InputPoly;
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
@@ -301,6 +301,8 @@ impl RailCarGlue {
 }
 
 impl Glue for RailCarGlue {
+    const DIRECTIONAL_DERIVATIVES: bool = true;
+
     fn build(p: &Params) -> Result<Self> {
         let car = RailCarParams {
             m_c: p.real(VR_M_C),
@@ -428,6 +430,52 @@ impl Glue for RailCarGlue {
 
     fn state_is_finite(&self) -> bool {
         self.stepper.x().iter().all(|v| v.is_finite())
+    }
+
+    /// The car is linear in each contact mode: the step response to the rails shifted by
+    /// (δw_k, δv_k) held over the step is the stepper's own step from rest of that shift, in
+    /// the mode the step ended in, without the wheel loads ([`RailCarStepper::perturbation`]).
+    /// `contact[k].v` acts as the rail's rate where `contact[k].w` had no input derivative over
+    /// the step (the rail then ends δw_k + δv_k h off). A wheelset pressing on the rail has
+    /// δF_k = k_h (δz_wk − δw_k(h)), a lifted one 0; positions, speeds and the counts do not
+    /// depend on the inputs. Before any step: the direct feedthrough δF_k = −k_h δw_k.
+    fn directional_derivative(
+        &mut self,
+        c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        let (h, rate) = match last {
+            Some(l) => (
+                l.h,
+                std::array::from_fn(|k| !l.inputs[2 * k].has_derivatives()),
+            ),
+            None => (0.0, [false; N_WHEELS]),
+        };
+        let dw: [RailPoly; N_WHEELS] = std::array::from_fn(|k| {
+            let dv = if rate[k] { seed[2 * k + 1] } else { 0.0 };
+            [seed[2 * k], dv, 0.0]
+        });
+        let [dx, dxd] = self.stepper.perturbation(h, &dw)?;
+        let pressing = match last {
+            Some(_) => self.stepper.mode(),
+            None => self
+                .stepper
+                .forces(&rails(c.inputs).map(|p| p[0]))
+                .map(|f| f > 0.0),
+        };
+        let kh = self.stepper.params().k_h;
+        out.fill(0.0);
+        for k in 0..N_WHEELS {
+            if pressing[k] {
+                out[3 * k] = kh * (dx[WHEEL_DOF + k] - (dw[k][0] + dw[k][1] * h));
+            }
+        }
+        let body = &mut out[3 * N_WHEELS..];
+        body[..3].copy_from_slice(&[dx[0], dx[1], dxd[N_DOF]]);
+        body[3..3 + N_DOF - 2].copy_from_slice(&dx.as_slice()[2..N_DOF]);
+        Ok(())
     }
 }
 

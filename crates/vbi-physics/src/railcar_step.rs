@@ -249,16 +249,7 @@ impl RailCarStepper {
     /// contact chatters. The contact changes are in [`RailCarStepper::events`] afterwards.
     pub fn advance(&mut self, h: f64, w: &[RailPoly; N_WHEELS]) -> Result<()> {
         self.events.clear();
-        let nsub = bounded_substeps(h, self.h_monitor, 4 * N_STATE * N_STATE, || {
-            format!(
-                "the car's shortest period {:.3e} s (contact k_h = {:e} N/m on M_w = {:e} kg), \
-                 checked for lift-off every {:.3e} s",
-                self.h_monitor * MONITOR_PER_PERIOD,
-                self.params.k_h,
-                self.params.m_w,
-                self.h_monitor
-            )
-        })?;
+        let nsub = self.substeps(h)?;
         let (x0, mode0) = (self.x, self.mode);
         let start = self.mode_of(&self.x, &at(w, 0.0));
         for k in 0..N_WHEELS {
@@ -287,6 +278,47 @@ impl RailCarStepper {
             }
         }
         Ok(())
+    }
+
+    /// The monitored sub-steps of a step of length `h` (refused when too many).
+    fn substeps(&self, h: f64) -> Result<usize> {
+        bounded_substeps(h, self.h_monitor, 4 * N_STATE * N_STATE, || {
+            format!(
+                "the car's shortest period {:.3e} s (contact k_h = {:e} N/m on M_w = {:e} kg), \
+                 checked for lift-off every {:.3e} s",
+                self.h_monitor * MONITOR_PER_PERIOD,
+                self.params.k_h,
+                self.params.m_w,
+                self.h_monitor
+            )
+        })
+    }
+
+    /// The response of a perturbation over `h` (for a step's directional derivatives): from
+    /// rest, without the wheel loads (the constant channel is 0), in the contact mode the last
+    /// step ended in, under the rails shifted by the polynomials `dw`: the state at h and its
+    /// rate there, δẋ = A δx + B δu(h). The car is linear in each mode, so this is the
+    /// derivative of the step's end state (and rate) with respect to that shift of the rails
+    /// held over the step. Taken over the same sub-steps as [`RailCarStepper::advance`], with
+    /// the same cached propagators.
+    pub fn perturbation(&mut self, h: f64, dw: &[RailPoly; N_WHEELS]) -> Result<[CarState; 2]> {
+        let mode = self.mode;
+        let mut x = CarState::zeros();
+        if h > 0.0 {
+            let nsub = self.substeps(h)?;
+            let hs = h / nsub as f64;
+            let i = self.cached(hs, mode);
+            for s in 0..nsub {
+                let mut u = channels(dw, s as f64 * hs);
+                u[0][N_WHEELS] = 0.0;
+                let p = &self.cache[i].2;
+                x = p.phi * x + p.gamma[0] * u[0] + p.gamma[1] * u[1] + p.gamma[2] * u[2];
+            }
+        }
+        let mut u = channels(dw, h)[0];
+        u[N_WHEELS] = 0.0;
+        let rate = self.a_matrix(mode) * x + self.b_matrix(mode) * u;
+        Ok([x, rate])
     }
 
     /// One monitored sub-step [ta, tb] (nominal length `hs`, cached).
