@@ -55,7 +55,14 @@ pub(super) struct InterfaceJacobian {
     r_prev: Vec<f64>,
     y: Vec<f64>,
     z: Vec<f64>,
+    /// The step length and kind of unknowns (end values or shifts) `inv` was made for, while
+    /// it may be reused by the next step.
+    valid: Option<(f64, bool)>,
 }
+
+/// A correction that reduced the residual by less than this factor, with an inverse carried
+/// over from an earlier step, asks for the sensitivities again.
+const REUSE_MIN_REDUCTION: f64 = 0.1;
 
 impl InterfaceJacobian {
     pub fn new(topo: &Topology) -> Self {
@@ -80,7 +87,13 @@ impl InterfaceJacobian {
             y: vec![0.0; n],
             z: vec![0.0; n],
             small: vec![false; n],
+            valid: None,
         }
+    }
+
+    /// True when the inverse of an earlier step fits a step of length `h` with these unknowns.
+    fn reusable(&self, h: f64, by_end_values: bool) -> bool {
+        matches!(self.valid, Some((h0, e)) if e == by_end_values && (h - h0).abs() <= 1e-9 * h0)
     }
 
     /// True when output slot `o` of component `c` responds to none of the inputs asked for.
@@ -277,11 +290,16 @@ impl<S: CoSimSlave> Master<S> {
         }
         self.advance_reading(iv)?;
         let mut a = self.interface_residual(jac, iv, 1);
-        let mut refresh = true;
+        // The inverse of the last step, corrected by Broyden's updates, while the step length
+        // and kind of unknowns stay: the sensitivities move little from step to step.
+        let mut refresh = !jac.reusable(h, by_end_values);
+        let mut fresh = false;
         while !a.converged && a.iters < max_iter {
             if refresh {
                 self.stats.derivatives += jac.evaluate(&mut self.slaves, &self.topo)?;
                 jac.factor(&self.topo, iv.t)?;
+                jac.valid = Some((h, by_end_values));
+                fresh = true;
             }
             jac.solve_into_delta();
             let unknowns = match by_end_values {
@@ -296,11 +314,16 @@ impl<S: CoSimSlave> Master<S> {
             let ratio = a.residual / a.tolerance;
             a = self.interface_residual(jac, iv, a.iters + 1);
             // Refresh the sensitivities when the last correction made things worse (a contact
-            // that switched); else learn from it (Broyden).
-            refresh = a.residual / a.tolerance > ratio;
-            if !refresh {
+            // that switched) or, with an inverse carried over, did not reduce the residual
+            // tenfold; else learn from it (Broyden).
+            let now = a.residual / a.tolerance;
+            refresh = now > ratio || (!fresh && now > REUSE_MIN_REDUCTION * ratio);
+            if !refresh && !a.converged {
                 jac.broyden();
             }
+        }
+        if !a.converged {
+            jac.valid = None;
         }
         self.source = Source::Predicted;
         if a.converged {
