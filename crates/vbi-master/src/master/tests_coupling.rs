@@ -208,9 +208,12 @@ fn the_jacobian_scheme_at_p_0_is_the_converged_implicit_step() {
         "differs from the direct solve by {d:e} of the peak"
     );
     let s = m.stats();
-    assert_eq!((s.max_iterations, s.steps), (2, 50), "{s:?}");
-    // Two inputs of b and one of a, each one directional derivative per step.
-    assert_eq!(s.derivatives, 3 * 50, "{s:?}");
+    // Two inputs of b and one of a, one directional derivative each, asked for once: the
+    // inverse of I - L J is reused over the steps of the same length (a correction that
+    // leaves a residual above the tolerance takes a third evaluation in a few steps).
+    assert_eq!(s.derivatives, 3, "{s:?}");
+    assert_eq!(s.steps, 50, "{s:?}");
+    assert!(s.max_iterations <= 3 && s.iterations <= 110, "{s:?}");
 }
 
 /// y = [x1, x2, v1, v2] of the two masses, as the monolithic reference.
