@@ -390,9 +390,6 @@ pub trait Glue: Sized + Send {
     fn integer_output(&self, _i: usize) -> i32 {
         0
     }
-    /// Hands the fully formatted messages of what happened in the last steps (a contact lost at
-    /// a time) to `sink`, once each; the instance logs them under `logEvents`.
-    fn drain_events(&mut self, _sink: &mut dyn FnMut(&str)) {}
 }
 
 /// The cached output values and which of them are stale.
@@ -759,10 +756,9 @@ impl<G: Glue> Model for TableModel<G> {
             },
         };
         self.glue.step(&ctx, h)?;
-        // (Element by element: a few inputs, cheaper than a memcpy call.)
-        for (a, b) in self.last.inputs.iter_mut().zip(&self.inputs) {
-            *a = *b;
-        }
+        // The step record (what the directional derivatives refer to): one copy of the inputs
+        // (a memcpy: cheaper than element by element for the 32-byte polynomials).
+        self.last.inputs.copy_from_slice(&self.inputs);
         (self.last.t, self.last.h, self.stepped) = (self.t, h, true);
         self.glue.advance_inputs(&mut self.inputs, h);
         self.t += h;
@@ -836,10 +832,6 @@ impl<G: Glue> Model for TableModel<G> {
 
     fn drain_log(&mut self, out: &mut Vec<LogLine>) {
         self.glue.drain_log(out)
-    }
-
-    fn drain_events(&mut self, sink: &mut dyn FnMut(&str)) {
-        self.glue.drain_events(sink)
     }
 
     /// `[t, Real parameters…, inputs (packed)…, last step…, state…]` and the Integer

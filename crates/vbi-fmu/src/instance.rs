@@ -286,10 +286,6 @@ impl Model for AnyModel {
     fn reset(&mut self) {
         each!(self, m => m.reset())
     }
-    #[inline]
-    fn drain_events(&mut self, sink: &mut dyn FnMut(&str)) {
-        each!(self, m => m.drain_events(sink))
-    }
 }
 
 /// Log categories declared in every modelDescription.xml (name, description).
@@ -991,14 +987,8 @@ impl Instance {
             self.state = State::Error;
             return Err(e);
         }
-        self.log_model_messages();
         // What happened inside the step (a wheel lost contact at a time), as log lines.
-        let (logger, on) = (&self.logger, self.log_mask & cat_bit("logEvents") != 0);
-        self.model.drain_events(&mut |m| {
-            if on {
-                logger.log(fmi2Status::fmi2OK, "logEvents", m)
-            }
-        });
+        self.log_model_messages();
         // The model has checked its state; the outputs are checked where they are read
         // (`get_real`), so a step does not evaluate them all once more.
         Ok(())

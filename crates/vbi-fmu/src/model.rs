@@ -254,9 +254,6 @@ pub trait Model: Send {
     fn restore(&mut self, s: &ModelSnapshot) -> Result<()>;
     /// Back to the defaults of a fresh instance.
     fn reset(&mut self);
-    /// Hands the formatted messages of the model's events since the last call (a wheel that
-    /// lost contact, with the time) to `sink`; the instance logs them under `logEvents`.
-    fn drain_events(&mut self, _sink: &mut dyn FnMut(&str)) {}
 }
 
 /// The first Real output of `m`'s table whose value is not finite (or cannot be read).

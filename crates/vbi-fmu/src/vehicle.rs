@@ -5,7 +5,7 @@
 //! the input polynomial, the unilateral contact switched at its roots, each loss and return of
 //! contact logged with its time (`logEvents`) and counted (`lift_off_count`, `in_contact`).
 
-use crate::adapter::{Ctx, Glue, Mask, Params, StepRecord, TableModel};
+use crate::adapter::{Ctx, Glue, LogLine, Mask, Params, StepRecord, TableModel};
 use crate::model::InputPoly;
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
@@ -167,8 +167,8 @@ pub struct VehicleGlue {
     x0: f64,
     g: f64,
     body: Body,
-    /// Log lines of the contact changes in the last step.
-    events: Vec<String>,
+    /// Log lines (`logEvents`) of the contact changes in the last step.
+    events: Vec<LogLine>,
 }
 
 impl VehicleGlue {
@@ -310,7 +310,7 @@ impl Glue for VehicleGlue {
                 let events = &mut self.events;
                 let poly = [w.value, w.d1_or0(), w.d2_or0()];
                 stepper.advance(s, h, poly, &mut |ch| {
-                    events.push(flights.record(c.t + ch.tau, ch.lost))
+                    events.push(LogLine::event(flights.record(c.t + ch.tau, ch.lost)))
                 })
             }
         }
@@ -377,9 +377,11 @@ impl Glue for VehicleGlue {
         }
     }
 
-    fn drain_events(&mut self, sink: &mut dyn FnMut(&str)) {
-        for m in self.events.drain(..) {
-            sink(&m);
+    #[inline]
+    fn drain_log(&mut self, out: &mut Vec<LogLine>) {
+        // (Most steps change no contact: nothing to move.)
+        if !self.events.is_empty() {
+            out.append(&mut self.events);
         }
     }
 
@@ -623,7 +625,13 @@ mod tests {
                 v.set_real(VR_W, w).unwrap();
             }
             v.do_step(1e-3).unwrap();
-            v.drain_events(&mut |m| lines.push(m.to_string()));
+            let mut log = Vec::new();
+            v.drain_log(&mut log);
+            assert!(
+                log.iter().all(|l| !l.warning),
+                "contact changes are events: {log:?}"
+            );
+            lines.extend(log.into_iter().map(|l| l.text));
             if v.get_integer(VR_IN_CONTACT).unwrap() == 0 {
                 assert_eq!(v.get_real(VR_F).unwrap(), 0.0, "no force in the air");
             }

@@ -228,7 +228,9 @@ impl VehicleStepper {
     /// Advances (u, u̇) over [0, h]; `contact(τ)` returns (w_c, ẇ_c) at τ ∈ [0, h].
     /// Sub-steps keep ω h ≤ 0.1 so the forcing interpolant is resolved to round-off level; a step
     /// that would need more than [`MAX_STEP_WORK`](super::sdof::MAX_STEP_WORK) of them is refused
-    /// (with the frequency and the parameters that set it), nothing changed.
+    /// (with the frequency and the parameters that set it), nothing changed. (Inlined: the
+    /// body of the Vehicle FMU's step.)
+    #[inline]
     pub fn advance(
         &mut self,
         u: &mut f64,

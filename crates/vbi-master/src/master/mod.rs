@@ -479,6 +479,36 @@ impl<S: CoSimSlave> Master<S> {
     /// and largest local error estimate.
     #[inline]
     fn accept(&mut self, iv: &Interval, iters: usize) -> Result<()> {
+        // Explicit on the fixed grid with nothing measured: the row and the history alone.
+        if self.fast && self.energy.is_empty() && !self.opts.estimate && !self.opts.nepce {
+            let (plan, history, recorder, slaves) = (
+                &mut self.plan,
+                &mut self.history,
+                &mut self.recorder,
+                &mut self.slaves,
+            );
+            let (tn, restart, row) = (iv.tn, iv.restart, iv.row);
+            commit(
+                plan,
+                history,
+                recorder,
+                slaves,
+                tn,
+                restart,
+                row,
+                |_, _, _| {},
+            )?;
+            if self.output_derivatives {
+                self.history.fetch_output_derivatives(&mut self.slaves)?;
+            }
+            return Ok(());
+        }
+        self.accept_measured(iv, iters)
+    }
+
+    /// [`Master::accept`] with statistics, energy, scales and error estimates.
+    #[inline(never)]
+    fn accept_measured(&mut self, iv: &Interval, iters: usize) -> Result<()> {
         let h = iv.tn - iv.t;
         if !self.fast {
             self.stats.accept(h, iters, iv.restart);
