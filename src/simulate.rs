@@ -899,9 +899,9 @@ fn integrate_modal(
             rk4::integrate_events(sys, &y0, grid, opts.substeps, observe, on_event)?;
         }
         Method::Newmark => {
-            let mut dense = newmark::Dense::new(sys.clone());
+            let mut structured = sys.clone();
             newmark::integrate_events(
-                &mut dense,
+                &mut structured,
                 opts.newmark,
                 &y0[..nd],
                 &y0[nd..],

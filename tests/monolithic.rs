@@ -163,11 +163,11 @@ fn free_damped_decay_matches_seed_eq_11() {
     dopri5::integrate(&sys, &y0, &grid, &o, |t, y| check(t, y, 1e-8, "rk45")).unwrap();
     // RK4 phase error (ωh)⁵/120 per step: ~3e-7 rad over 3 s at h = 1 ms.
     rk4::integrate(&sys, &y0, &grid, 1, |t, y| check(t, y, 1e-6, "rk4")).unwrap();
-    let mut dense = newmark::Dense::new(sys.clone());
+    let mut structured = sys.clone();
     // Newmark's period error is (ωh)²/12 per radian: 2e-3 relative over 3 s at h = 0.1 ms.
     let fine = Grid::new(0.0, 3.0, 1e-4).unwrap();
     newmark::integrate(
-        &mut dense,
+        &mut structured,
         Default::default(),
         &y0[..2],
         &y0[2..],

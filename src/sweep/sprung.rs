@@ -168,10 +168,10 @@ impl super::PassageSolver for SprungAxleSolver {
         let y0 = vec![0.0; 2 * nd];
         match self.method {
             Method::Newmark { .. } => {
-                let mut dense = newmark::Dense::new(sys);
+                let mut sys = sys;
                 let observe = |t, u: &[f64], _: &[f64], a: &[f64]| record(t, &u[..nq], &a[..nq]);
                 newmark::integrate_events(
-                    &mut dense,
+                    &mut sys,
                     newmark::Params::default(),
                     &y0[..nd],
                     &y0[nd..],

@@ -1,6 +1,10 @@
 //! The monolithic coupled system: modal bridge + sprung mass (seed eq. 6 for N modes, eq. 10 after
 //! the vehicle has left) or bridge + moving force, as a first-order [`OdeProblem`] (for RK4/RK45)
-//! and as a second-order [`DenseSecondOrder`] problem (for Newmark-β).
+//! and as a structured [`SecondOrderProblem`] (for Newmark-β: the diagonal modal part, each
+//! vehicle's body rows eliminated and its contact a rank-one update, O(N k) per step for N modes
+//! and k contacts on the span, see [`crate::bordered`]). The dense assembly of the same matrices
+//! ([`DenseSecondOrder`], through [`vbi_solvers::newmark::Dense`]) is kept as the reference the
+//! tests check the structured solve against.
 //!
 //! DOFs are d = [q_1 … q_N, u] (u only for the oscillator; u, z for a vehicle with a wheel); the
 //! first-order state is y = [d, ḋ].
@@ -9,17 +13,19 @@
 //! each wheel has an event function, the unclamped force, whose sign changes are lift-offs and
 //! touch-downs. The first-order form uses the max(0, ·) force (continuous, with a kink that the
 //! integrators land on); the second-order form keeps the side of each wheel and assembles the
-//! matrices of that side (switched by [`DenseSecondOrder::handle_event`]).
+//! matrices of that side (switched by [`SecondOrderProblem::handle_event`]).
 
 use nalgebra::{DMatrix, DVector};
+use std::cell::RefCell;
 use std::f64::consts::PI;
 
+use super::bordered::{self, Diagonal, ModalShape};
 use super::bridge::{ModalBridge, PointLoad};
 use super::moving_force::Motion;
 use super::vehicle::VehicleParams;
 use vbi_core::{Error, Result};
 use vbi_solvers::newmark::DenseSecondOrder;
-use vbi_solvers::{Event, OdeProblem};
+use vbi_solvers::{Event, OdeProblem, SecondOrderProblem};
 
 /// What crosses the bridge.
 #[derive(Clone, Debug, PartialEq)]
@@ -143,6 +149,15 @@ pub struct CoupledSystem {
     /// Side of each wheel for the second-order form (in contact), switched at its events.
     in_contact: Vec<bool>,
     mid_shape: Vec<f64>,
+    /// The contact vectors of every contact at the last time the second-order form asked for them.
+    shapes: RefCell<ShapeCache>,
+}
+
+/// [`ModalShape`]s of all contacts at time `t` (buffers reused from step to step).
+#[derive(Clone, Debug, Default)]
+struct ShapeCache {
+    t: Option<u64>,
+    shapes: Vec<ModalShape>,
 }
 
 impl CoupledSystem {
@@ -169,6 +184,7 @@ impl CoupledSystem {
             in_contact: vec![true; bodies.wheels.len()],
             bodies,
             mid_shape,
+            shapes: RefCell::default(),
         })
     }
 
@@ -406,6 +422,115 @@ impl OdeProblem for CoupledSystem {
     }
 }
 
+impl CoupledSystem {
+    /// The vehicles' part of the second-order form ([`bordered`]).
+    fn vehicles(&self) -> bordered::Vehicles<'_> {
+        bordered::Vehicles {
+            contacts: &self.contacts,
+            bodies: &self.bodies,
+            in_contact: &self.in_contact,
+            n_beam: self.bridge.n_modes(),
+            speed: self.motion.speed,
+        }
+    }
+
+    /// Calls `f` with the contact vectors of every contact at t (computed once per t).
+    fn with_shapes<R>(&self, t: f64, f: impl FnOnce(&[ModalShape]) -> R) -> R {
+        let mut cache = self.shapes.borrow_mut();
+        if cache.t != Some(t.to_bits()) {
+            let n = self.bridge.n_modes();
+            let lf = self.bridge.load_factor();
+            cache
+                .shapes
+                .resize_with(self.contacts.len(), Default::default);
+            for (j, sh) in cache.shapes.iter_mut().enumerate() {
+                let x = self.contact_x(j, t);
+                sh.load_factor = lf;
+                sh.phi.clear();
+                sh.dphi.clear();
+                if self.bridge.on_span(x) {
+                    for i in 1..=n {
+                        let (p, dp, _) = self.bridge.shape(i, x);
+                        sh.phi.push(p);
+                        sh.dphi.push(dp);
+                    }
+                }
+            }
+            cache.t = Some(t.to_bits());
+        }
+        f(&cache.shapes)
+    }
+}
+
+/// The structured second-order form: M, C, K of the modes are diagonal (1, 2ζω, ω²), each
+/// vehicle adds its body rows and its contact's rank-one terms ([`bordered`]).
+impl SecondOrderProblem for CoupledSystem {
+    fn dim(&self) -> usize {
+        self.n_dof()
+    }
+    fn mass_mul(&self, _t: f64, x: &[f64], out: &mut [f64]) {
+        let n = self.bridge.n_modes();
+        out[..n].copy_from_slice(&x[..n]);
+        self.vehicles().mass_mul(x, out);
+    }
+    fn damping_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
+        let r = self.bridge.damping_rates();
+        for (i, ri) in r.iter().enumerate() {
+            out[i] = ri * x[i];
+        }
+        self.with_shapes(t, |sh| self.vehicles().damping_mul(|j| &sh[j], x, out));
+    }
+    fn stiffness_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
+        for (i, w) in self.bridge.omegas().iter().enumerate() {
+            out[i] = w * w * x[i];
+        }
+        self.with_shapes(t, |sh| self.vehicles().stiffness_mul(|j| &sh[j], x, out));
+    }
+    fn load(&self, t: f64, out: &mut [f64]) {
+        self.with_shapes(t, |sh| self.vehicles().load(|j| &sh[j], out));
+    }
+    /// Solves (a M + b C + c K) x = rhs with the diagonal modal part a + b 2ζω + c ω² and the
+    /// vehicles eliminated and updated ([`bordered::solve`]): O(N k + k³) for k contacts on the span.
+    fn solve_combination(
+        &mut self,
+        t: f64,
+        a: f64,
+        b: f64,
+        c: f64,
+        rhs: &[f64],
+        x: &mut [f64],
+    ) -> Result<()> {
+        let r = self.bridge.damping_rates();
+        let mut inv = Vec::with_capacity(r.len());
+        for (ri, w) in r.iter().zip(self.bridge.omegas()) {
+            let d = a + b * ri + c * w * w;
+            if !(d.is_finite() && d != 0.0) {
+                return Err(Error::Solver(format!(
+                    "singular modal part of the effective matrix ({a:e} M + {b:e} C + {c:e} K) at t = {t}"
+                )));
+            }
+            inv.push(1.0 / d);
+        }
+        let fac = Diagonal(inv);
+        self.with_shapes(t, |sh| {
+            bordered::solve(&self.vehicles(), &fac, |j| &sh[j], t, (a, b, c), rhs, x)
+        })
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.event_times()
+    }
+    fn n_events(&self) -> usize {
+        self.bodies.wheels.len()
+    }
+    fn events(&self, t: f64, u: &[f64], _v: &[f64], g: &mut [f64]) {
+        self.wheel_events(t, u, g)
+    }
+    fn handle_event(&mut self, e: &Event) {
+        self.in_contact[e.index] = e.rising;
+    }
+}
+
+/// The dense assembly of the second-order form (the reference of the structured one).
 impl DenseSecondOrder for CoupledSystem {
     fn dim(&self) -> usize {
         self.n_dof()

@@ -23,9 +23,10 @@
 //! (M + m_w) g and the beam nothing. The side of each wheel is kept and switched at its events
 //! (the sign changes of the unclamped force); the first-order form uses max(0, ·).
 
+use super::bordered;
 use super::coupled::{
-    check_contacts, event_times, force_contacts, vehicle_contacts, wheel_blocks, Bodies, Contact,
-    LoadModel, Outputs,
+    check_contacts, event_times, force_contacts, vehicle_contacts, Bodies, Contact, LoadModel,
+    Outputs,
 };
 use super::fe_beam::{ContactShape, FeBeam};
 use super::moving_force::Motion;
@@ -49,76 +50,6 @@ pub struct FeCoupledSystem {
     in_contact: Vec<bool>,
     m_factor: BandedCholesky,
     cache: Vec<([u64; 3], BandedCholesky)>,
-}
-
-/// One vehicle's terms in the effective matrix a M + b C + c K at one time, after its body DOFs
-/// are eliminated: the beam gets N (σ N + ρ N')ᵀ and the right-hand side r N.
-struct BodyTerms {
-    shape: ContactShape,
-    sigma: f64,
-    rho: f64,
-    r: f64,
-    body: BodyRows,
-}
-
-/// How a vehicle's body DOFs follow from the beam's solution x.
-enum BodyRows {
-    /// A sprung mass: y = (h + σ Nᵀx + ρ N'ᵀx) / d at `dof`.
-    Sprung {
-        dof: usize,
-        sigma: f64,
-        rho: f64,
-        d: f64,
-        h: f64,
-    },
-    /// A vehicle with a wheel: (u, z) = B⁻¹ (h + s e_z Nᵀx) at `dof`, `dof + 1` (s = 0 in the air).
-    Wheel {
-        dof: usize,
-        binv: [[f64; 2]; 2],
-        s: f64,
-        h: [f64; 2],
-    },
-}
-
-impl BodyTerms {
-    /// gᵀ z = σ Nᵀ z + ρ N'ᵀ z of the reduced beam term.
-    fn g_dot(&self, z: &[f64]) -> f64 {
-        self.sigma * self.shape.dot(z) + self.rho * self.shape.dot_slope(z)
-    }
-
-    /// Writes the body DOFs of the solution from its beam part.
-    fn back_substitute(&self, x: &mut [f64], nb: usize) {
-        match self.body {
-            BodyRows::Sprung {
-                dof,
-                sigma,
-                rho,
-                d,
-                h,
-            } => {
-                let g = sigma * self.shape.dot(&x[..nb]) + rho * self.shape.dot_slope(&x[..nb]);
-                x[dof] = (h + g) / d;
-            }
-            BodyRows::Wheel { dof, binv, s, h } => {
-                let hz = h[1] + s * self.shape.dot(&x[..nb]);
-                x[dof] = binv[0][0] * h[0] + binv[0][1] * hz;
-                x[dof + 1] = binv[1][0] * h[0] + binv[1][1] * hz;
-            }
-        }
-    }
-}
-
-/// The inverse of a 2×2 matrix (None when singular).
-fn inverse2(m: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
-    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-    let scale = m[0][0].abs().max(m[1][1].abs()).powi(2);
-    if !(det.is_finite() && det.abs() > 1e-14 * scale) {
-        return None;
-    }
-    Some([
-        [m[1][1] / det, -m[0][1] / det],
-        [-m[1][0] / det, m[0][0] / det],
-    ])
 }
 
 impl FeCoupledSystem {
@@ -182,10 +113,15 @@ impl FeCoupledSystem {
         self.beam.n_dof() + self.bodies.first[j]
     }
 
-    /// Is wheel `i` in contact on the second-order form's side?
-    fn wheel_side(&self, j: usize) -> bool {
-        let i = self.bodies.wheels.iter().position(|&w| w == j);
-        i.is_none_or(|i| self.in_contact[i])
+    /// The vehicles' part of the second-order form ([`bordered`]).
+    fn vehicles(&self) -> bordered::Vehicles<'_> {
+        bordered::Vehicles {
+            contacts: &self.contacts,
+            bodies: &self.bodies,
+            in_contact: &self.in_contact,
+            n_beam: self.beam.n_dof(),
+            speed: self.motion.speed,
+        }
     }
 
     /// Position of contact `j` at time t.
@@ -328,73 +264,6 @@ impl FeCoupledSystem {
         Ok(self.cache.len() - 1)
     }
 
-    /// The body rows of a M + b C + c K at t with right-hand side `rhs`, eliminated.
-    fn body_terms(
-        &self,
-        t: f64,
-        (a, b, c): (f64, f64, f64),
-        rhs: &[f64],
-    ) -> Result<Vec<BodyTerms>> {
-        let mut terms = Vec::with_capacity(self.contacts.len());
-        let singular = |j: usize| {
-            Error::Solver(format!(
-                "singular body rows of contact {j} in the effective matrix at t = {t}"
-            ))
-        };
-        for (j, contact) in self.contacts.iter().enumerate() {
-            let LoadModel::Oscillator { vehicle, .. } = &contact.load else {
-                continue;
-            };
-            let dof = self.body_dof(j);
-            let shape = self.shape(j, t);
-            if vehicle.has_wheel() {
-                let contact = self.wheel_side(j);
-                let [bm, bc, bk] = wheel_blocks(vehicle, contact);
-                let blk = std::array::from_fn(|r| {
-                    std::array::from_fn(|q| a * bm[r][q] + b * bc[r][q] + c * bk[r][q])
-                });
-                let binv = inverse2(blk).ok_or_else(|| singular(j))?;
-                let s = if contact {
-                    c * vehicle.contact_stiffness
-                } else {
-                    0.0
-                };
-                let h = [rhs[dof], rhs[dof + 1]];
-                let yz = binv[1][0] * h[0] + binv[1][1] * h[1];
-                terms.push(BodyTerms {
-                    shape,
-                    sigma: s - s * s * binv[1][1],
-                    rho: 0.0,
-                    r: s * yz,
-                    body: BodyRows::Wheel { dof, binv, s, h },
-                });
-                continue;
-            }
-            let sigma = b * vehicle.damping + c * vehicle.stiffness;
-            let rho = c * vehicle.damping * self.motion.speed;
-            let am = a * vehicle.mass;
-            let d = am + sigma;
-            if d == 0.0 || !d.is_finite() {
-                return Err(singular(j));
-            }
-            let kappa = am / d;
-            terms.push(BodyTerms {
-                shape,
-                sigma: kappa * sigma,
-                rho: kappa * rho,
-                r: sigma * rhs[dof] / d,
-                body: BodyRows::Sprung {
-                    dof,
-                    sigma,
-                    rho,
-                    d,
-                    h: rhs[dof],
-                },
-            });
-        }
-        Ok(terms)
-    }
-
     /// The unclamped contact force of each wheel into `g` (see [`crate::wheel`]).
     fn wheel_events(&self, t: f64, d: &[f64], g: &mut [f64]) {
         for (i, &j) in self.bodies.wheels.iter().enumerate() {
@@ -418,83 +287,23 @@ impl SecondOrderProblem for FeCoupledSystem {
     fn mass_mul(&self, _t: f64, x: &[f64], out: &mut [f64]) {
         let nb = self.beam.n_dof();
         self.beam.mass().mul(&x[..nb], &mut out[..nb]);
-        for (j, c) in self.contacts.iter().enumerate() {
-            if let LoadModel::Oscillator { vehicle, .. } = &c.load {
-                let b = self.body_dof(j);
-                out[b] = vehicle.mass * x[b];
-                if vehicle.has_wheel() {
-                    out[b + 1] = vehicle.wheel_mass * x[b + 1];
-                }
-            }
-        }
+        self.vehicles().mass_mul(x, out);
     }
     fn damping_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
         let nb = self.beam.n_dof();
         self.beam.damping().mul(&x[..nb], &mut out[..nb]);
-        for (j, c) in self.contacts.iter().enumerate() {
-            if let LoadModel::Oscillator { vehicle, .. } = &c.load {
-                let b = self.body_dof(j);
-                let cv = vehicle.damping;
-                if vehicle.has_wheel() {
-                    out[b] = cv * (x[b] - x[b + 1]);
-                    out[b + 1] = -out[b];
-                    continue;
-                }
-                let s = self.shape(j, t);
-                let nx = s.dot(&x[..nb]);
-                s.add_to(cv * (nx - x[b]), &mut out[..nb]);
-                out[b] = cv * (x[b] - nx);
-            }
-        }
+        self.vehicles().damping_mul(|j| self.shape(j, t), x, out);
     }
     fn stiffness_mul(&self, t: f64, x: &[f64], out: &mut [f64]) {
         let nb = self.beam.n_dof();
         self.beam.stiffness().mul(&x[..nb], &mut out[..nb]);
-        let v = self.motion.speed;
-        for (j, c) in self.contacts.iter().enumerate() {
-            if let LoadModel::Oscillator { vehicle, .. } = &c.load {
-                let b = self.body_dof(j);
-                let s = self.shape(j, t);
-                let (kv, cv) = (vehicle.stiffness, vehicle.damping);
-                if vehicle.has_wheel() {
-                    out[b] = kv * (x[b] - x[b + 1]);
-                    out[b + 1] = -out[b];
-                    if self.wheel_side(j) {
-                        let kh = vehicle.contact_stiffness;
-                        let rel = x[b + 1] - s.dot(&x[..nb]);
-                        s.add_to(-kh * rel, &mut out[..nb]);
-                        out[b + 1] += kh * rel;
-                    }
-                    continue;
-                }
-                let coupling = kv * s.dot(&x[..nb]) + cv * v * s.dot_slope(&x[..nb]);
-                s.add_to(coupling - kv * x[b], &mut out[..nb]);
-                out[b] = kv * x[b] - coupling;
-            }
-        }
+        self.vehicles().stiffness_mul(|j| self.shape(j, t), x, out);
     }
     fn load(&self, t: f64, out: &mut [f64]) {
-        let nb = self.beam.n_dof();
-        out.fill(0.0);
-        for (j, c) in self.contacts.iter().enumerate() {
-            let f = match &c.load {
-                LoadModel::Force { p } => *p,
-                LoadModel::Oscillator { vehicle, g } if vehicle.has_wheel() => {
-                    let weight = vehicle.total_mass() * g;
-                    if !self.wheel_side(j) {
-                        out[self.body_dof(j) + 1] = weight;
-                        continue;
-                    }
-                    weight
-                }
-                LoadModel::Oscillator { vehicle, g } => vehicle.mass * g,
-            };
-            self.shape(j, t).add_to(f, &mut out[..nb]);
-        }
+        self.vehicles().load(|j| self.shape(j, t), out);
     }
     /// Solves (a M + b C + c K) x = rhs: the banded beam part A from the cached factor, each
-    /// vehicle's body DOFs eliminated (a Schur complement on its block), and the rank-one contact
-    /// terms of the vehicles on the span by a Woodbury update (one banded solve per contact).
+    /// vehicle's body DOFs eliminated and the contacts by a Woodbury update ([`bordered::solve`]).
     fn solve_combination(
         &mut self,
         t: f64,
@@ -504,44 +313,17 @@ impl SecondOrderProblem for FeCoupledSystem {
         rhs: &[f64],
         x: &mut [f64],
     ) -> Result<()> {
-        let nb = self.beam.n_dof();
         let fi = self.factor(a, b, c)?;
-        if self.bodies.dofs == 0 {
-            x.copy_from_slice(rhs);
-            self.cache[fi].1.solve_in_place(x);
-            return Ok(());
-        }
-        // Each vehicle's body rows eliminated leave (A + Σ N_j g_jᵀ) x = f + Σ r_j N_j.
-        let terms = self.body_terms(t, (a, b, c), rhs)?;
         let fac = &self.cache[fi].1;
-        let xb = &mut x[..nb];
-        xb.copy_from_slice(&rhs[..nb]);
-        for bt in &terms {
-            bt.shape.add_to(bt.r, xb);
-        }
-        fac.solve_in_place(xb);
-        let active: Vec<usize> = (0..terms.len())
-            .filter(|&i| terms[i].shape.len > 0 && (terms[i].sigma != 0.0 || terms[i].rho != 0.0))
-            .collect();
-        if !active.is_empty() {
-            let z: Vec<Vec<f64>> = active
-                .iter()
-                .map(|&i| {
-                    let mut z = vec![0.0; nb];
-                    terms[i].shape.add_to(1.0, &mut z);
-                    fac.solve_in_place(&mut z);
-                    z
-                })
-                .collect();
-            let y = woodbury_coefficients(&terms, &active, &z, xb, t)?;
-            for (zi, yi) in z.iter().zip(y) {
-                xb.iter_mut().zip(zi).for_each(|(x, z)| *x -= yi * z);
-            }
-        }
-        for bt in &terms {
-            bt.back_substitute(x, nb);
-        }
-        Ok(())
+        bordered::solve(
+            &self.vehicles(),
+            fac,
+            |j| self.shape(j, t),
+            t,
+            (a, b, c),
+            rhs,
+            x,
+        )
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()
@@ -555,43 +337,6 @@ impl SecondOrderProblem for FeCoupledSystem {
     fn handle_event(&mut self, e: &Event) {
         self.in_contact[e.index] = e.rising;
     }
-}
-
-/// y of the Woodbury update x = x_b − Σ y_j z_j: S y = r with S_ij = δ_ij + g_iᵀ z_j,
-/// r_i = g_iᵀ x_b (one contact: y = r / S, the Sherman–Morrison form).
-fn woodbury_coefficients(
-    terms: &[BodyTerms],
-    active: &[usize],
-    z: &[Vec<f64>],
-    xb: &[f64],
-    t: f64,
-) -> Result<Vec<f64>> {
-    let m = active.len();
-    let singular = || {
-        Error::Solver(format!(
-            "singular contact update of the effective matrix at t = {t}"
-        ))
-    };
-    let r: Vec<f64> = active.iter().map(|&i| terms[i].g_dot(xb)).collect();
-    let s = nalgebra::DMatrix::from_fn(m, m, |i, j| {
-        let e = if i == j { 1.0 } else { 0.0 };
-        e + terms[active[i]].g_dot(&z[j])
-    });
-    if m == 1 {
-        let den = s[(0, 0)];
-        if !den.is_finite() || den.abs() <= 1e-14 {
-            return Err(singular());
-        }
-        return Ok(vec![r[0] / den]);
-    }
-    let y = s
-        .lu()
-        .solve(&nalgebra::DVector::from_vec(r))
-        .ok_or_else(singular)?;
-    if y.iter().any(|v| !v.is_finite()) {
-        return Err(singular());
-    }
-    Ok(y.iter().copied().collect())
 }
 
 /// First-order form y = [d, ḋ] for RK4/RK45.

@@ -22,6 +22,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod axles;
+mod bordered;
 pub mod bridge;
 pub mod closed_form;
 pub mod contact;

@@ -8,7 +8,7 @@ use vbi_physics::{
     BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, LoadModel, ModalBridge,
     Motion, VehicleParams,
 };
-use vbi_solvers::newmark::{self, Dense};
+use vbi_solvers::newmark;
 use vbi_solvers::{dopri5, rk4, Grid, OdeProblem};
 
 const V: f64 = 160.0 / 3.6;
@@ -161,7 +161,7 @@ fn moving_axles_superpose_and_identical_ones_scale_on_modal_and_fe_bridges() {
     let nm = |a: &[(f64, f64)]| {
         let sys = modal_sys(a).unwrap();
         let obs = sys.clone();
-        midspan_newmark(&mut Dense::new(sys), &grid, |t, u, v, acc| {
+        midspan_newmark(&mut sys.clone(), &grid, |t, u, v, acc| {
             obs.outputs_with(t, u, v, acc).w_mid
         })
     };
@@ -274,10 +274,10 @@ fn vehicles_at_several_places_agree_between_newmark_and_rk45() {
     let grid = Grid::new(0.0, 1.2, 0.002).unwrap();
     let rk45 = midspan_rk(&sys, &grid, None);
     let obs = sys.clone();
-    let mut dense = Dense::new(sys);
+    let mut structured = sys;
     let mut w = Vec::new();
     newmark::integrate(
-        &mut dense,
+        &mut structured,
         newmark::Params::default(),
         &[0.0; 5],
         &[0.0; 5],

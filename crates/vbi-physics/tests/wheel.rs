@@ -8,7 +8,7 @@ use vbi_physics::{
     BridgeParams, CoupledSystem, FeBeam, FeCoupledSystem, FeOptions, ModalBridge, Motion,
     VehicleParams,
 };
-use vbi_solvers::newmark::{self, Dense};
+use vbi_solvers::newmark;
 use vbi_solvers::{dopri5, rk4, Event, Grid, OdeProblem};
 
 const G: f64 = 9.81;
@@ -126,7 +126,7 @@ fn rk45_rk4_newmark_and_the_fe_bridge_agree_on_the_wheel_vehicle() {
     let nd = sys.n_dof();
     let mut nm = Vec::new();
     newmark::integrate(
-        &mut Dense::new(sys.clone()),
+        &mut sys.clone(),
         newmark::Params::default(),
         &vec![0.0; nd],
         &vec![0.0; nd],
