@@ -80,10 +80,11 @@ pub struct SweepArgs {
     /// The vehicle of every axle of --model sprung-axle (default oscillator).
     #[arg(long, value_enum)]
     pub vehicle: Option<AxleVehicleArg>,
-    /// Solution method (default: exact for moving-force, rk45 for sprung-axle).
+    /// Solution method (default: exact for moving-force; newmark for sprung-axle, at 32 steps per
+    /// period of the bridge's fastest component unless --dt).
     #[arg(long, value_enum)]
     pub method: Option<SweepMethodArg>,
-    /// Newmark step (s; default 1e-4).
+    /// Newmark step (s; default 1e-4 for moving-force, 32 steps per fastest period for sprung-axle).
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<f64>,
     /// Dormand–Prince relative tolerance (default 1e-8).
@@ -343,7 +344,7 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
 fn method(a: &SweepArgs) -> Result<Method> {
     let not_for = |flag: &str, m: &str| Err(Error::param(flag, format!("is for --method {m}")));
     let default = match a.model {
-        ModelArg::SprungAxle => SweepMethodArg::Rk45,
+        ModelArg::SprungAxle => SweepMethodArg::Newmark,
         _ => SweepMethodArg::Exact,
     };
     match a.method.unwrap_or(default) {
@@ -383,6 +384,11 @@ fn method(a: &SweepArgs) -> Result<Method> {
         SweepMethodArg::Newmark => {
             if a.rtol.is_some() {
                 return not_for("--rtol", "rk45");
+            }
+            if a.dt.is_none() && a.model == ModelArg::SprungAxle {
+                return Ok(Method::NewmarkPerMode {
+                    steps_per_period: crate::sweep::sprung::STEPS_PER_PERIOD,
+                });
             }
             let dt = a.dt.unwrap_or(1e-4);
             if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {

@@ -39,7 +39,7 @@ pub struct SweepBenchArgs {
 pub enum BenchModel {
     /// The 1130 exact moving-force passages against 0.2 s.
     MovingForce,
-    /// One sprung mass per axle (RK45), on a 90-passage subset of the target.
+    /// One sprung mass per axle (the default Newmark against RK45), on a 90-passage subset.
     SprungAxle,
 }
 
@@ -103,26 +103,34 @@ pub fn run(a: &SweepBenchArgs) -> Result<()> {
 }
 
 /// The sprung-axle bench: the target's bridge and trains at 140..420 km/h step 35 (90 passages),
-/// RK45 at rtol 1e-8 against rtol 1e-10, and the per-passage cost against the exact moving force.
+/// the default (Newmark, Fox–Goodwin at 48 steps per fastest period) against the converged
+/// reference (RK45 at rtol 1e-10, refined peaks), timed with RK45 at rtol 1e-8 and the exact
+/// moving force; the cost per passage and axle against the 1 ms target.
 fn run_sprung(a: &SweepBenchArgs, vehicle: AxleVehicle) -> Result<()> {
-    let sprung = |rtol: f64| -> Result<SweepPlan> {
+    let sprung = |method: Method| -> Result<SweepPlan> {
         let mut p = target_plan(PassageOptions::midspan(15.0).samples_per_period)?;
         p.speeds_kmh = super::input::parse_speeds("140:420:35")?;
         p.model = Model::SprungAxle;
-        p.method = Method::Rk45 { rtol };
+        p.method = method;
         p.axle_vehicle = vehicle;
         Ok(p)
     };
-    let plan = sprung(1e-8)?;
+    let plan = sprung(Method::NewmarkPerMode {
+        steps_per_period: super::sprung::STEPS_PER_PERIOD,
+    })?;
     let nop = || {};
-    let mut best = f64::INFINITY;
-    let mut out = None;
-    for _ in 0..a.repeats {
-        let t0 = Instant::now();
-        out = Some(run_all(&plan, a.threads, &nop)?);
-        best = best.min(t0.elapsed().as_secs_f64());
-    }
-    let out = out.expect("at least one repeat");
+    let timed = |plan: &SweepPlan, repeats: u32| -> Result<(f64, SweepOutcome)> {
+        let mut best = f64::INFINITY;
+        let mut out = None;
+        for _ in 0..repeats {
+            let t0 = Instant::now();
+            out = Some(run_all(plan, a.threads, &nop)?);
+            best = best.min(t0.elapsed().as_secs_f64());
+        }
+        Ok((best, out.expect("at least one repeat")))
+    };
+    let (best, out) = timed(&plan, a.repeats)?;
+    let (t_rk, rk) = timed(&sprung(Method::Rk45 { rtol: 1e-8 })?, 1)?;
     let mut mf = plan.clone();
     (mf.model, mf.method) = (
         Model::MovingForce,
@@ -130,26 +138,37 @@ fn run_sprung(a: &SweepBenchArgs, vehicle: AxleVehicle) -> Result<()> {
             samples_per_period: 6.0,
         },
     );
-    let t0 = Instant::now();
-    let forces = run_all(&mf, a.threads, &nop)?;
-    let t_mf = t0.elapsed().as_secs_f64();
-    let reference = run_all(&sprung(1e-10)?, a.threads, &nop)?;
+    let (t_mf, forces) = timed(&mf, 1)?;
+    let reference = run_all(&sprung(Method::Rk45 { rtol: 1e-10 })?, a.threads, &nop)?;
     let (ew, ea) = max_rel_diff(&out, &reference);
+    let (rw, ra) = max_rel_diff(&rk, &reference);
     let (dw, da) = max_rel_diff(&out, &forces);
     let n = plan.jobs() as f64;
+    let axles: usize = plan
+        .trains
+        .iter()
+        .map(|t| TrainCase::to_train(t).map(|t| t.axles.len()))
+        .sum::<Result<usize>>()?;
+    let per_axle = best * 1e3 / (n * axles as f64 / plan.trains.len() as f64);
     println!(
-        "vbi bench sweep --model sprung-axle: L = 15 m, f1 = 6 Hz, 3 modes, midspan x HSLM-A1..A10 x 140..420 km/h step 35 = {} passages, {}, rk45 rtol 1e-8, best of {}",
+        "vbi bench sweep --model sprung-axle: L = 15 m, f1 = 6 Hz, 3 modes, midspan x HSLM-A1..A10 x 140..420 km/h step 35 = {} passages ({:.1} axles per train on average), {}, {}, best of {}",
         plan.jobs(),
+        axles as f64 / plan.trains.len() as f64,
         plan.model_name(),
+        plan.method.describe(),
         a.repeats
     );
     println!(
-        "  wall time            : {best:>8.3} s   ({:.0} us per passage; the exact moving force: {:.0} us, ratio {:.0})",
-        best * 1e6 / n,
-        t_mf * 1e6 / n,
-        best / t_mf
+        "  wall time            : {best:>8.3} s   ({:.2} ms per passage, {per_axle:.3} ms per passage and axle: ratio to the 1 ms target {per_axle:.2})",
+        best * 1e3 / n,
     );
-    println!("  against rtol 1e-10   : max |rel. diff| w_max {ew:.1e}, a_max {ea:.1e}");
+    println!(
+        "  rk45 rtol 1e-8       : {t_rk:>8.3} s   ({:.1} ms per passage, {:.1}x the default); exact moving force {:.2} ms per passage",
+        t_rk * 1e3 / n,
+        t_rk / best,
+        t_mf * 1e3 / n
+    );
+    println!("  against rk45 rtol 1e-10: max |rel. diff| w_max {ew:.1e}, a_max {ea:.1e} (rk45 rtol 1e-8: {rw:.1e}, {ra:.1e})");
     println!("  against the moving force: max |rel. diff| w_max {dw:.2}, a_max {da:.2} (the interaction)");
     Ok(())
 }

@@ -59,6 +59,11 @@ pub enum Method {
     Rk45 { rtol: f64 },
     /// Newmark-β average acceleration at step `dt`, peaks over the steps.
     Newmark { dt: f64 },
+    /// Newmark-β at `steps_per_period` steps per period of each passage's fastest bridge
+    /// component (its highest kept mode, or the passage of the modes' half-waves), peaks refined
+    /// between the steps: the sprung-axle default, Fox–Goodwin β = 1/12 ([`sprung::FOX_GOODWIN`]);
+    /// average acceleration for the moving force.
+    NewmarkPerMode { steps_per_period: f64 },
 }
 
 impl Method {
@@ -67,6 +72,9 @@ impl Method {
             Method::Exact { .. } => "exact modal step".into(),
             Method::Rk45 { rtol } => format!("rk45, rtol {rtol:e}"),
             Method::Newmark { dt } => format!("newmark, dt {dt} s"),
+            Method::NewmarkPerMode { steps_per_period } => {
+                format!("newmark, {steps_per_period} steps per fastest period")
+            }
         }
     }
 }
@@ -357,6 +365,16 @@ impl PassageSolver for MovingForceSolver {
                 v,
                 &self.options[bridge],
                 IntegratedMethod::Newmark { dt },
+            ),
+            Method::NewmarkPerMode { steps_per_period } => integrated_peaks(
+                &self.bridges[bridge],
+                t,
+                v,
+                &self.options[bridge],
+                IntegratedMethod::Newmark {
+                    dt: 2.0 * std::f64::consts::PI
+                        / (self.exact[bridge].fastest(v) * steps_per_period),
+                },
             ),
         }
     }

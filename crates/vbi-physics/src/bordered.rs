@@ -101,6 +101,7 @@ impl BeamSolve for BandedCholesky {
 }
 
 /// A diagonal beam part (the modal bridge), stored as its inverse.
+#[derive(Clone, Debug)]
 pub(crate) struct Diagonal(pub Vec<f64>);
 
 impl BeamSolve for Diagonal {
@@ -225,9 +226,11 @@ impl Vehicles<'_> {
 }
 
 /// One vehicle's terms in the effective matrix a M + b C + c K at one time, after its body DOFs
-/// are eliminated: the beam gets L (σ R + ρ R')ᵀ and the right-hand side r L.
-struct BodyTerms<S> {
-    shape: S,
+/// are eliminated: the beam gets L (σ R + ρ R')ᵀ and the right-hand side r L (L, R, R' of
+/// contact `j`).
+#[derive(Clone, Debug)]
+struct BodyTerms {
+    j: usize,
     sigma: f64,
     rho: f64,
     r: f64,
@@ -235,6 +238,7 @@ struct BodyTerms<S> {
 }
 
 /// How a vehicle's body DOFs follow from the beam's solution x.
+#[derive(Clone, Debug)]
 enum BodyRows {
     /// A sprung mass: y = (h + σ Rᵀx + ρ R'ᵀx) / d at `dof`.
     Sprung {
@@ -253,23 +257,23 @@ enum BodyRows {
     },
 }
 
-impl<S: ContactVectors> BodyTerms<S> {
+impl BodyTerms {
     /// gᵀ z = σ Rᵀ z + ρ R'ᵀ z of the reduced beam term.
-    fn g_dot(&self, z: &[f64]) -> f64 {
-        let mut g = self.sigma * self.shape.dot(z);
+    fn g_dot(&self, shape: &impl ContactVectors, z: &[f64]) -> f64 {
+        let mut g = self.sigma * shape.dot(z);
         if self.rho != 0.0 {
-            g += self.rho * self.shape.dot_slope(z);
+            g += self.rho * shape.dot_slope(z);
         }
         g
     }
 
     /// Does the vehicle's rank-one term touch the beam (on the span, in contact)?
-    fn active(&self) -> bool {
-        !self.shape.is_empty() && (self.sigma != 0.0 || self.rho != 0.0)
+    fn active(&self, shape: &impl ContactVectors) -> bool {
+        !shape.is_empty() && (self.sigma != 0.0 || self.rho != 0.0)
     }
 
     /// Writes the body DOFs of the solution from its beam part.
-    fn back_substitute(&self, x: &mut [f64], nb: usize) {
+    fn back_substitute(&self, shape: &impl ContactVectors, x: &mut [f64], nb: usize) {
         match self.body {
             BodyRows::Sprung {
                 dof,
@@ -278,16 +282,33 @@ impl<S: ContactVectors> BodyTerms<S> {
                 d,
                 h,
             } => {
-                let g = sigma * self.shape.dot(&x[..nb]) + rho * self.shape.dot_slope(&x[..nb]);
+                let g = if shape.is_empty() {
+                    0.0
+                } else {
+                    sigma * shape.dot(&x[..nb]) + rho * shape.dot_slope(&x[..nb])
+                };
                 x[dof] = (h + g) / d;
             }
             BodyRows::Wheel { dof, binv, s, h } => {
-                let hz = h[1] + s * self.shape.dot(&x[..nb]);
+                let hz = h[1] + s * shape.dot(&x[..nb]);
                 x[dof] = binv[0][0] * h[0] + binv[0][1] * hz;
                 x[dof + 1] = binv[1][0] * h[0] + binv[1][1] * hz;
             }
         }
     }
+}
+
+/// Work space of [`solve`], kept by the system from step to step (no allocation per step).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    terms: Vec<BodyTerms>,
+    /// Indices into `terms` of the vehicles whose contact term is active.
+    active: Vec<usize>,
+    /// z_i = A⁻¹ L_i of the active vehicles, one after the other (n_beam each).
+    z: Vec<f64>,
+    /// The Woodbury system S y = r, S row-major.
+    s: Vec<f64>,
+    r: Vec<f64>,
 }
 
 /// The inverse of a 2×2 matrix (None when singular).
@@ -303,15 +324,15 @@ fn inverse2(m: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
     ])
 }
 
-/// The body rows of a M + b C + c K at t with right-hand side `rhs`, eliminated.
-fn body_terms<S: ContactVectors>(
+/// The body rows of a M + b C + c K at t with right-hand side `rhs`, eliminated, into `terms`.
+fn body_terms(
     veh: &Vehicles,
-    shape: impl Fn(usize) -> S,
     t: f64,
     (a, b, c): (f64, f64, f64),
     rhs: &[f64],
-) -> Result<Vec<BodyTerms<S>>> {
-    let mut terms = Vec::with_capacity(veh.contacts.len());
+    terms: &mut Vec<BodyTerms>,
+) -> Result<()> {
+    terms.clear();
     let singular = |j: usize| {
         Error::Solver(format!(
             "singular body rows of contact {j} in the effective matrix at t = {t}"
@@ -337,7 +358,7 @@ fn body_terms<S: ContactVectors>(
             let h = [rhs[dof], rhs[dof + 1]];
             let yz = binv[1][0] * h[0] + binv[1][1] * h[1];
             terms.push(BodyTerms {
-                shape: shape(j),
+                j,
                 sigma: s - s * s * binv[1][1],
                 rho: 0.0,
                 r: s * yz,
@@ -354,7 +375,7 @@ fn body_terms<S: ContactVectors>(
         }
         let kappa = am / d;
         terms.push(BodyTerms {
-            shape: shape(j),
+            j,
             sigma: kappa * sigma,
             rho: kappa * rho,
             r: sigma * rhs[dof] / d,
@@ -367,12 +388,13 @@ fn body_terms<S: ContactVectors>(
             },
         });
     }
-    Ok(terms)
+    Ok(())
 }
 
 /// Solves (a M + b C + c K) x = rhs at t: the beam part through `fac` (A = a M_b + b C_b + c K_b),
 /// each vehicle's body DOFs eliminated (a Schur complement on its block), and the rank-one contact
 /// terms of the vehicles on the span by a Woodbury update (one A-solve per such vehicle).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn solve<S: ContactVectors>(
     veh: &Vehicles,
     fac: &impl BeamSolve,
@@ -381,6 +403,7 @@ pub(crate) fn solve<S: ContactVectors>(
     abc: (f64, f64, f64),
     rhs: &[f64],
     x: &mut [f64],
+    w: &mut Scratch,
 ) -> Result<()> {
     let nb = veh.n_beam;
     if veh.bodies.dofs == 0 {
@@ -389,67 +412,102 @@ pub(crate) fn solve<S: ContactVectors>(
         return Ok(());
     }
     // Each vehicle's body rows eliminated leave (A + Σ L_j g_jᵀ) x = f + Σ r_j L_j.
-    let terms = body_terms(veh, shape, t, abc, rhs)?;
+    body_terms(veh, t, abc, rhs, &mut w.terms)?;
     let xb = &mut x[..nb];
     xb.copy_from_slice(&rhs[..nb]);
-    for bt in &terms {
-        bt.shape.add_to(bt.r, xb);
-    }
-    fac.solve_in_place(xb);
-    let active: Vec<&BodyTerms<S>> = terms.iter().filter(|bt| bt.active()).collect();
-    if !active.is_empty() {
-        let z: Vec<Vec<f64>> = active
-            .iter()
-            .map(|bt| {
-                let mut z = vec![0.0; nb];
-                bt.shape.add_to(1.0, &mut z);
-                fac.solve_in_place(&mut z);
-                z
-            })
-            .collect();
-        let y = woodbury_coefficients(&active, &z, xb, t)?;
-        for (zi, yi) in z.iter().zip(y) {
-            xb.iter_mut().zip(zi).for_each(|(x, z)| *x -= yi * z);
+    w.active.clear();
+    for (i, bt) in w.terms.iter().enumerate() {
+        let sh = shape(bt.j);
+        if !sh.is_empty() {
+            sh.add_to(bt.r, xb);
+            if bt.active(&sh) {
+                w.active.push(i);
+            }
         }
     }
-    for bt in &terms {
-        bt.back_substitute(x, nb);
+    fac.solve_in_place(xb);
+    let m = w.active.len();
+    if m > 0 {
+        w.z.clear();
+        w.z.resize(m * nb, 0.0);
+        for (k, &i) in w.active.iter().enumerate() {
+            let z = &mut w.z[k * nb..(k + 1) * nb];
+            shape(w.terms[i].j).add_to(1.0, z);
+            fac.solve_in_place(z);
+        }
+        woodbury_coefficients(w, &shape, xb, nb, t)?;
+        for k in 0..m {
+            let (y, z) = (w.r[k], &w.z[k * nb..(k + 1) * nb]);
+            xb.iter_mut().zip(z).for_each(|(x, z)| *x -= y * z);
+        }
+    }
+    for bt in &w.terms {
+        bt.back_substitute(&shape(bt.j), x, nb);
     }
     Ok(())
 }
 
-/// y of the Woodbury update x = x_b − Σ y_j z_j: S y = r with S_ij = δ_ij + g_iᵀ z_j,
-/// r_i = g_iᵀ x_b (one contact: y = r / S, the Sherman–Morrison form).
+/// y of the Woodbury update x = x_b − Σ y_k z_k into `w.r`: S y = r with S_ik = δ_ik + g_iᵀ z_k,
+/// r_i = g_iᵀ x_b (one contact: y = r / S, the Sherman–Morrison form); Gaussian elimination with
+/// partial pivoting on the k×k system.
 fn woodbury_coefficients<S: ContactVectors>(
-    active: &[&BodyTerms<S>],
-    z: &[Vec<f64>],
+    w: &mut Scratch,
+    shape: &impl Fn(usize) -> S,
     xb: &[f64],
+    nb: usize,
     t: f64,
-) -> Result<Vec<f64>> {
-    let m = active.len();
+) -> Result<()> {
+    let m = w.active.len();
     let singular = || {
         Error::Solver(format!(
             "singular contact update of the effective matrix at t = {t}"
         ))
     };
-    let r: Vec<f64> = active.iter().map(|bt| bt.g_dot(xb)).collect();
-    let s = nalgebra::DMatrix::from_fn(m, m, |i, j| {
-        let e = if i == j { 1.0 } else { 0.0 };
-        e + active[i].g_dot(&z[j])
-    });
-    if m == 1 {
-        let den = s[(0, 0)];
-        if !den.is_finite() || den.abs() <= 1e-14 {
+    w.r.clear();
+    w.s.clear();
+    for &i in &w.active {
+        let bt = &w.terms[i];
+        let sh = shape(bt.j);
+        w.r.push(bt.g_dot(&sh, xb));
+        for k in 0..m {
+            let e = if w.active[k] == i { 1.0 } else { 0.0 };
+            w.s.push(e + bt.g_dot(&sh, &w.z[k * nb..(k + 1) * nb]));
+        }
+    }
+    let (s, r) = (&mut w.s, &mut w.r);
+    for col in 0..m {
+        let p = (col..m)
+            .max_by(|&a, &b| s[a * m + col].abs().total_cmp(&s[b * m + col].abs()))
+            .unwrap_or(col);
+        let piv = s[p * m + col];
+        if !piv.is_finite() || piv.abs() <= 1e-14 {
             return Err(singular());
         }
-        return Ok(vec![r[0] / den]);
+        if p != col {
+            for k in 0..m {
+                s.swap(p * m + k, col * m + k);
+            }
+            r.swap(p, col);
+        }
+        for row in col + 1..m {
+            let f = s[row * m + col] / piv;
+            if f != 0.0 {
+                for k in col..m {
+                    s[row * m + k] -= f * s[col * m + k];
+                }
+                r[row] -= f * r[col];
+            }
+        }
     }
-    let y = s
-        .lu()
-        .solve(&nalgebra::DVector::from_vec(r))
-        .ok_or_else(singular)?;
-    if y.iter().any(|v| !v.is_finite()) {
+    for row in (0..m).rev() {
+        let mut acc = r[row];
+        for k in row + 1..m {
+            acc -= s[row * m + k] * r[k];
+        }
+        r[row] = acc / s[row * m + row];
+    }
+    if r.iter().any(|v| !v.is_finite()) {
         return Err(singular());
     }
-    Ok(y.iter().copied().collect())
+    Ok(())
 }

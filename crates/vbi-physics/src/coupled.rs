@@ -151,6 +151,9 @@ pub struct CoupledSystem {
     mid_shape: Vec<f64>,
     /// The contact vectors of every contact at the last time the second-order form asked for them.
     shapes: RefCell<ShapeCache>,
+    /// The inverse diagonal of a M + b C + c K of the modes, per (a, b, c) (the last few).
+    diagonals: Vec<([u64; 3], Diagonal)>,
+    scratch: bordered::Scratch,
 }
 
 /// [`ModalShape`]s of all contacts at time `t` (buffers reused from step to step).
@@ -185,6 +188,8 @@ impl CoupledSystem {
             bodies,
             mid_shape,
             shapes: RefCell::default(),
+            diagonals: Vec::new(),
+            scratch: Default::default(),
         })
     }
 
@@ -434,6 +439,31 @@ impl CoupledSystem {
         }
     }
 
+    /// The index in `diagonals` of the inverse of a + b 2ζω + c ω² (computed once per (a, b, c)).
+    fn diagonal(&mut self, t: f64, a: f64, b: f64, c: f64) -> Result<usize> {
+        const KEEP: usize = 4;
+        let key = [a.to_bits(), b.to_bits(), c.to_bits()];
+        if let Some(i) = self.diagonals.iter().position(|(k, _)| *k == key) {
+            return Ok(i);
+        }
+        let r = self.bridge.damping_rates();
+        let mut inv = Vec::with_capacity(r.len());
+        for (ri, w) in r.iter().zip(self.bridge.omegas()) {
+            let d = a + b * ri + c * w * w;
+            if !(d.is_finite() && d != 0.0) {
+                return Err(Error::Solver(format!(
+                    "singular modal part of the effective matrix ({a:e} M + {b:e} C + {c:e} K) at t = {t}"
+                )));
+            }
+            inv.push(1.0 / d);
+        }
+        if self.diagonals.len() >= KEEP {
+            self.diagonals.remove(0);
+        }
+        self.diagonals.push((key, Diagonal(inv)));
+        Ok(self.diagonals.len() - 1)
+    }
+
     /// Calls `f` with the contact vectors of every contact at t (computed once per t).
     fn with_shapes<R>(&self, t: f64, f: impl FnOnce(&[ModalShape]) -> R) -> R {
         let mut cache = self.shapes.borrow_mut();
@@ -500,21 +530,15 @@ impl SecondOrderProblem for CoupledSystem {
         rhs: &[f64],
         x: &mut [f64],
     ) -> Result<()> {
-        let r = self.bridge.damping_rates();
-        let mut inv = Vec::with_capacity(r.len());
-        for (ri, w) in r.iter().zip(self.bridge.omegas()) {
-            let d = a + b * ri + c * w * w;
-            if !(d.is_finite() && d != 0.0) {
-                return Err(Error::Solver(format!(
-                    "singular modal part of the effective matrix ({a:e} M + {b:e} C + {c:e} K) at t = {t}"
-                )));
-            }
-            inv.push(1.0 / d);
-        }
-        let fac = Diagonal(inv);
-        self.with_shapes(t, |sh| {
-            bordered::solve(&self.vehicles(), &fac, |j| &sh[j], t, (a, b, c), rhs, x)
-        })
+        let fi = self.diagonal(t, a, b, c)?;
+        let mut work = std::mem::take(&mut self.scratch);
+        let fac = &self.diagonals[fi].1;
+        let r = self.with_shapes(t, |sh| {
+            let veh = self.vehicles();
+            bordered::solve(&veh, fac, |j| &sh[j], t, (a, b, c), rhs, x, &mut work)
+        });
+        self.scratch = work;
+        r
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()

@@ -50,6 +50,7 @@ pub struct FeCoupledSystem {
     in_contact: Vec<bool>,
     m_factor: BandedCholesky,
     cache: Vec<([u64; 3], BandedCholesky)>,
+    scratch: bordered::Scratch,
 }
 
 impl FeCoupledSystem {
@@ -71,6 +72,7 @@ impl FeCoupledSystem {
             bodies,
             m_factor,
             cache: Vec::new(),
+            scratch: Default::default(),
         })
     }
 
@@ -314,16 +316,21 @@ impl SecondOrderProblem for FeCoupledSystem {
         x: &mut [f64],
     ) -> Result<()> {
         let fi = self.factor(a, b, c)?;
+        let mut work = std::mem::take(&mut self.scratch);
         let fac = &self.cache[fi].1;
-        bordered::solve(
+        let shape = |j| self.shape(j, t);
+        let r = bordered::solve(
             &self.vehicles(),
             fac,
-            |j| self.shape(j, t),
+            shape,
             t,
             (a, b, c),
             rhs,
             x,
-        )
+            &mut work,
+        );
+        self.scratch = work;
+        r
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.event_times()

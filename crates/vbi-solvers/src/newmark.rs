@@ -176,8 +176,17 @@ pub fn integrate_events<P: SecondOrderProblem + ?Sized>(
     mut observe: impl FnMut(f64, &[f64], &[f64], &[f64]),
     mut on_event: impl FnMut(&Event),
 ) -> Result<Newmark> {
-    let breaks = p.breakpoints();
-    let first = segments(grid.t0, grid.t(1), &breaks)[0];
+    let mut breaks = p.breakpoints();
+    breaks.retain(|b| b.is_finite());
+    breaks.sort_by(f64::total_cmp);
+    // The breakpoints near [t0, t1] (a train has hundreds: each interval looks at its own).
+    let near = |t0: f64, t1: f64| {
+        let tol = 4e-9 * (1.0 + t0.abs().max(t1.abs()));
+        let lo = breaks.partition_point(|&b| b < t0 - tol);
+        let hi = breaks.partition_point(|&b| b <= t1 + tol);
+        &breaks[lo..hi.max(lo)]
+    };
+    let first = segments(grid.t0, grid.t(1), near(grid.t0, grid.t(1)))[0];
     let mut s = Newmark::start(p, params, first.clamp(grid.t0), u0, v0)?;
     let mut g0 = vec![0.0; p.n_events()];
     p.events(grid.t0, &s.u, &s.v, &mut g0);
@@ -185,7 +194,7 @@ pub fn integrate_events<P: SecondOrderProblem + ?Sized>(
     observe(grid.t0, &s.u, &s.v, &s.a);
     let h_nominal = grid.dt / substeps.max(1) as f64;
     for i in 0..grid.n {
-        let segs = segments(grid.t(i), grid.t(i + 1), &breaks);
+        let segs = segments(grid.t(i), grid.t(i + 1), near(grid.t(i), grid.t(i + 1)));
         let whole = segs.len() == 1;
         for seg in segs {
             let len = seg.b - seg.a;
