@@ -25,6 +25,7 @@ pub mod en1991;
 pub mod figures;
 pub mod fmu_build;
 pub mod plot;
+pub mod railcar_case;
 pub mod scenario;
 pub mod simulate;
 pub mod study;

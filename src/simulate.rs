@@ -12,7 +12,8 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::physics::fe_beam::FeOptions;
-use crate::physics::{CoupledSystem, FeCoupledSystem, Outputs};
+use crate::physics::switching::{self, Monitor, SwitchEvent};
+use crate::physics::{CoupledSystem, FeCoupledSystem, Outputs, RailCarSystem};
 use crate::scenario::Scenario;
 use crate::solvers::{dopri5, newmark, rk4, Grid, OdeProblem};
 
@@ -60,6 +61,8 @@ pub enum VehicleKind {
     Oscillator,
     /// Moving concentrated force.
     Force,
+    /// The 10-DOF RailCar (docs/design.md §1), a train of the scenario's `cars` of them.
+    RailCar,
 }
 
 impl VehicleKind {
@@ -67,6 +70,7 @@ impl VehicleKind {
         match self {
             VehicleKind::Oscillator => "oscillator",
             VehicleKind::Force => "force",
+            VehicleKind::RailCar => "railcar",
         }
     }
 }
@@ -82,12 +86,19 @@ pub fn describe_load(sc: &Scenario, kind: VehicleKind) -> String {
             crate::cosim::short(v.wheel_mass),
             v.contact_stiffness
         ),
+        VehicleKind::RailCar if sc.cars > 1 => format!(
+            "{} railcars {} m apart",
+            sc.cars,
+            crate::cosim::short(sc.car_length)
+        ),
         k => k.name().to_string(),
     };
     let Some(t) = &sc.train else { return one };
     let each = match kind {
         VehicleKind::Force => "moving forces".to_string(),
         VehicleKind::Oscillator => format!("{one} per axle"),
+        // A train of RailCars is `cars`, never an axle list (refused before).
+        VehicleKind::RailCar => return one,
     };
     format!(
         "{each}, train {} ({} axles over {} m)",
@@ -216,6 +227,10 @@ pub struct TimeSeries {
     pub rows: Vec<Outputs>,
     /// Modal coordinates q_1..q_N of every row, row after row (empty for the FE bridge).
     pub modal: Vec<f64>,
+    /// Names of the model's further columns (the RailCar's body motion and wheel forces).
+    pub extra_names: Vec<String>,
+    /// Their values, `extra_names.len()` per row, row after row.
+    pub extra: Vec<f64>,
     /// The vehicle has a wheel: the CSV gets its displacement `z`.
     pub wheel: bool,
 }
@@ -232,9 +247,21 @@ impl TimeSeries {
         self.modal.get(i * n..(i + 1) * n).unwrap_or(&[])
     }
 
-    /// Writes `t,w_mid,u,F,w_contact,x,a_mid` (then `z` for a vehicle with a wheel) and
-    /// `q1..qN` (none for the FE bridge), every number in its shortest form that reads back to
-    /// the same f64.
+    /// The further columns of row `i`.
+    pub fn extra_row(&self, i: usize) -> &[f64] {
+        let n = self.extra_names.len();
+        self.extra.get(i * n..(i + 1) * n).unwrap_or(&[])
+    }
+
+    /// The values of the further column `name` (None if there is none).
+    pub fn extra_column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.extra_names.iter().position(|c| c == name)?;
+        Some((0..self.rows.len()).map(|i| self.extra_row(i)[k]).collect())
+    }
+
+    /// Writes `t,w_mid,u,F,w_contact,x,a_mid` (then `z` for a vehicle with a wheel),
+    /// `q1..qN` (none for the FE bridge) and the further columns, every number in its shortest
+    /// form that reads back to the same f64.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let f = std::fs::File::create(path)
             .map_err(|e| Error::io(format!("cannot create {}", path.display()), e))?;
@@ -246,6 +273,10 @@ impl TimeSeries {
         }
         for i in 1..=self.n_modal() {
             line.push_str(&format!(",q{i}"));
+        }
+        for name in &self.extra_names {
+            line.push(',');
+            line.push_str(name);
         }
         writeln!(w, "{line}").map_err(io)?;
         let mut buf = ryu::Buffer::new();
@@ -260,7 +291,7 @@ impl TimeSeries {
                 line.push(',');
                 line.push_str(buf.format(r.z));
             }
-            for v in self.modal_row(i) {
+            for v in self.modal_row(i).iter().chain(self.extra_row(i)) {
                 line.push(',');
                 line.push_str(buf.format(*v));
             }
@@ -288,7 +319,7 @@ pub struct Summary {
     pub static_label: &'static str,
     /// peak_w_mid / static_deflection.
     pub amplification: f64,
-    /// Time the contact leaves the span (s), if it does within the run.
+    /// Time the (last) contact leaves the span (s), if it does within the run.
     pub t_exit: Option<f64>,
     /// Losses of wheel–rail contact (a vehicle with a wheel).
     pub contact: ContactLoss,
@@ -311,6 +342,9 @@ pub struct ContactLoss {
     pub in_air_at_end: bool,
     /// The times come from the sampled force (grid resolution), not from located events.
     pub sampled: bool,
+    /// Contacts come in cars of this many wheelsets (4: RailCars, named "wheelset k of car
+    /// c"); 0: each contact is an axle.
+    pub per_car: usize,
 }
 
 impl ContactLoss {
@@ -342,7 +376,14 @@ impl ContactLoss {
     /// The summary line: "none", or the count, the first time and the time in the air.
     pub fn describe(&self) -> String {
         let Some((t, j)) = self.first else {
-            return "none (the wheel stays on the track)".into();
+            return match self.per_car {
+                0 => "none (the wheel stays on the track)".into(),
+                _ => "none (every wheelset stays on the rail)".into(),
+            };
+        };
+        let contact = match self.per_car {
+            0 => format!("contact {}", j + 1),
+            n => format!("wheelset {} of car {}", j % n + 1, j / n + 1),
         };
         let axle = if self.in_air_at_end {
             ", a wheel still in the air at the end".to_string()
@@ -350,9 +391,8 @@ impl ContactLoss {
             String::new()
         };
         format!(
-            "{} lift-off(s), the first at t = {t:.6} s (contact {}){}, {:.3} ms in the air in total, longest flight {:.3} ms{axle}",
+            "{} lift-off(s), the first at t = {t:.6} s ({contact}){}, {:.3} ms in the air in total, longest flight {:.3} ms{axle}",
             self.lift_offs,
-            j + 1,
             if self.sampled { " (sampled on the grid)" } else { "" },
             self.airborne * 1e3,
             self.longest * 1e3
@@ -376,10 +416,17 @@ pub struct SummaryBuilder {
 impl SummaryBuilder {
     pub fn new(sc: &Scenario, kind: VehicleKind) -> Self {
         let force = kind == VehicleKind::Force;
+        let railcar = kind == VehicleKind::RailCar;
+        // The summary's window follows the vehicle's contacts (a RailCar train's length).
+        let sc = &sc.clone().for_kind(kind);
         SummaryBuilder {
             s: Summary {
-                static_deflection: sc.static_deflection(force),
+                static_deflection: match railcar {
+                    true => railcar_static(sc),
+                    false => sc.static_deflection(force),
+                },
                 static_label: match (&sc.train, force, sc.vehicle.has_wheel()) {
+                    _ if railcar => "static deflection of the axle loads",
                     (Some(_), _, _) => "max static deflection of the train ",
                     (None, true, _) => "static deflection P L^3/(48 E I)   ",
                     (None, false, true) => "static deflection (M+m_w)g L^3/48EI",
@@ -387,7 +434,8 @@ impl SummaryBuilder {
                 },
                 peak_w_mid: f64::NEG_INFINITY,
                 contact: ContactLoss {
-                    wheels: !force && sc.vehicle.has_wheel(),
+                    wheels: railcar || (!force && sc.vehicle.has_wheel()),
+                    per_car: if railcar { 4 } else { 0 },
                     ..Default::default()
                 },
                 ..Default::default()
@@ -428,6 +476,7 @@ impl SummaryBuilder {
         if s.contact.wheels {
             s.contact = ContactLoss {
                 sampled: true,
+                per_car: s.contact.per_car,
                 ..ContactLoss::from_changes(&self.sampled, self.last_t, true)
             };
         }
@@ -481,6 +530,8 @@ pub fn simulate_with(
 ) -> Result<(TimeSeries, Summary)> {
     opts.check()?;
     sc.validate()?;
+    // The run's length and the summary's window follow the vehicle's contacts.
+    let sc = &sc.clone().for_kind(kind);
     let force = kind == VehicleKind::Force;
     let plan = Plan::new(sc, opts)?;
     let mut warnings = plan.warnings(sc, opts);
@@ -488,6 +539,16 @@ pub fn simulate_with(
         warnings.extend(wheel_resolution(sc, opts.dt / opts.substeps as f64));
     }
     let mut rec = Recorder::new(sc, kind, opts, &plan, &mut *hooks.progress);
+    if kind == VehicleKind::RailCar {
+        let mut sys = sc.railcar_system(&opts.bridge)?;
+        preflight(&sys, &plan.grid, opts, sc, &mut warnings)?;
+        warnings.extend(contact_resolution(&sys, opts, plan.grid.dt));
+        warnings.iter().for_each(|w| (hooks.warn)(w));
+        let events = integrate_railcar(&mut sys, &plan.grid, opts, &mut rec)?;
+        rec.changes
+            .extend(events.iter().map(|e| (e.t, e.contact, e.lift_off)));
+        return Ok(rec.finish());
+    }
     match &opts.bridge {
         BridgeKind::Modal => {
             let sys = sc.coupled_system(force)?;
@@ -691,6 +752,26 @@ fn mode_resolution(sc: &Scenario, opts: &SimOptions, h: f64) -> Option<String> {
     ))
 }
 
+/// Steps per period of the RailCar's contact mode (the wheelsets on their contact springs,
+/// about 162 Hz) below which a fixed-step run warns; the bridge's modes are checked by
+/// [`Plan::warnings`].
+fn contact_resolution(sys: &RailCarSystem, opts: &SimOptions, dt: f64) -> Option<String> {
+    if opts.method == Method::Rk45 {
+        return None;
+    }
+    let h = dt / opts.substeps as f64;
+    let w = sys.omega_contact();
+    let per_period = 2.0 * std::f64::consts::PI / (w * h);
+    (per_period < MIN_STEPS_PER_PERIOD).then(|| {
+        format!(
+            "step dt/substeps = {h:.3e} s resolves the RailCar's contact mode ({:.0} Hz, the wheelsets on k_h) with {per_period:.2} steps per period: the contact forces are poor (the bridge may still be fine); use steps <= {:.3e} s (--substeps {})",
+            w / (2.0 * std::f64::consts::PI),
+            2.0 * std::f64::consts::PI / (w * MIN_STEPS_PER_PERIOD),
+            (MIN_STEPS_PER_PERIOD * opts.substeps as f64 / per_period).ceil()
+        )
+    })
+}
+
 /// The vehicle's fastest mode against a fixed step `h`: with a wheel the body and wheel on the
 /// track (the contact mode, ~170 Hz for the wheel preset), which the contact force follows.
 fn wheel_resolution(sc: &Scenario, h: f64) -> Option<String> {
@@ -708,6 +789,97 @@ fn wheel_resolution(sc: &Scenario, h: f64) -> Option<String> {
             2.0 * std::f64::consts::PI / (w * MIN_STEPS_PER_PERIOD)
         )
     })
+}
+
+/// Names of the RailCar columns of a train of `cars`: body bounce and pitch, the four wheel
+/// forces of each car (`z_c`, `theta_c`, `F1` … `F4` for one car, `car2.z_c` … for several),
+/// and `lifted`, the wheelsets off the rail.
+pub fn railcar_columns(cars: usize) -> Vec<String> {
+    let mut names = Vec::new();
+    for c in 1..=cars {
+        let p = if cars == 1 {
+            String::new()
+        } else {
+            format!("car{c}.")
+        };
+        names.push(format!("{p}z_c"));
+        names.push(format!("{p}theta_c"));
+        for k in 1..=4 {
+            names.push(format!("{p}F{k}"));
+        }
+    }
+    names.push("lifted".into());
+    names
+}
+
+/// The static midspan deflection of the scenario's RailCar train (its axle loads, exact beam).
+fn railcar_static(sc: &Scenario) -> f64 {
+    let car = &sc.railcar;
+    let offsets: Vec<f64> = (0..sc.cars.max(1))
+        .flat_map(|c| car.wheel_offsets().map(|e| e + c as f64 * sc.car_length))
+        .collect();
+    crate::physics::railcar_coupled::static_midspan_peak(
+        &sc.bridge,
+        &offsets,
+        car.static_load(sc.g),
+    )
+}
+
+/// Integrates the RailCar train over `grid` into `rec` with lift-off and touch-down as events
+/// (gaps checked every step of RK4/Newmark, and for RK45 every eighth of the contact period);
+/// returns the events.
+fn integrate_railcar(
+    sys: &mut RailCarSystem,
+    grid: &Grid,
+    opts: &SimOptions,
+    rec: &mut Recorder,
+) -> Result<Vec<SwitchEvent>> {
+    let nd = sys.n_dof();
+    let nq = match opts.bridge {
+        BridgeKind::Modal => sys.n_beam(),
+        BridgeKind::Fe(_) => 0,
+    };
+    let per_interval = match opts.method {
+        Method::Rk45 => {
+            let h = 2.0 * std::f64::consts::PI / (8.0 * sys.omega_contact());
+            (grid.dt / h).ceil().max(1.0) as usize
+        }
+        _ => opts.substeps,
+    };
+    let monitor = Monitor {
+        per_interval,
+        ..Default::default()
+    };
+    let observer = sys.clone();
+    let cars = sys.cars();
+    let mut forces = vec![0.0; 4 * cars];
+    let mut extra = vec![0.0; 6 * cars + 1];
+    let mut obs = |t: f64, y: &[f64]| {
+        observer.contact_forces(t, y, &mut forces);
+        for c in 0..cars {
+            let o = observer.car_dof(c);
+            extra[6 * c] = y[o];
+            extra[6 * c + 1] = y[o + 1];
+            extra[6 * c + 2..6 * c + 6].copy_from_slice(&forces[4 * c..4 * c + 4]);
+        }
+        extra[6 * cars] = forces.iter().filter(|f| **f == 0.0).count() as f64;
+        rec.push_with(observer.outputs(t, y), &y[..nq], &extra)
+    };
+    let y0 = vec![0.0; 2 * nd];
+    match opts.method {
+        Method::Rk45 => {
+            let mut adv = switching::dopri5_advance(dopri5_options(opts));
+            switching::integrate(sys, &y0, grid, &monitor, &mut adv, &mut obs)
+        }
+        Method::Rk4 => {
+            let mut adv = switching::rk4_advance();
+            switching::integrate(sys, &y0, grid, &monitor, &mut adv, &mut obs)
+        }
+        Method::Newmark => {
+            let mut adv = switching::newmark_advance(opts.newmark);
+            switching::integrate(sys, &y0, grid, &monitor, &mut adv, &mut obs)
+        }
+    }
 }
 
 /// RK45 on stiff modes: refused when even its stability-limited step count exceeds the step
@@ -780,10 +952,16 @@ impl<'a> Recorder<'a> {
             BridgeKind::Modal => sc.bridge.n_modes,
             BridgeKind::Fe(_) => 0,
         };
+        let extra_names = match kind {
+            VehicleKind::RailCar => railcar_columns(sc.cars),
+            _ => Vec::new(),
+        };
         Recorder {
             ts: TimeSeries {
                 rows: Vec::with_capacity(plan.rows),
                 modal: Vec::with_capacity(plan.rows * nq),
+                extra: Vec::with_capacity(plan.rows * extra_names.len()),
+                extra_names,
                 wheel: kind == VehicleKind::Oscillator && sc.vehicle.has_wheel(),
             },
             summary: SummaryBuilder::new(sc, kind),
@@ -798,10 +976,16 @@ impl<'a> Recorder<'a> {
 
     /// Grid point `self.i` with its outputs and modal coordinates (empty for FE).
     fn push(&mut self, o: Outputs, q: &[f64]) {
+        self.push_with(o, q, &[])
+    }
+
+    /// [`Recorder::push`] with the model's further columns.
+    fn push_with(&mut self, o: Outputs, q: &[f64], extra: &[f64]) {
         self.summary.push(&o);
         if self.i % self.stride == 0 || self.i == self.n {
             self.ts.rows.push(o);
             self.ts.modal.extend_from_slice(q);
+            self.ts.extra.extend_from_slice(extra);
         }
         if self.i % self.tick == 0 {
             if let Some(p) = self.progress.as_mut() {
@@ -818,7 +1002,10 @@ impl<'a> Recorder<'a> {
         let t_end = self.ts.rows.last().map_or(0.0, |r| r.t);
         let mut s = self.summary.finish();
         if s.contact.wheels {
-            s.contact = ContactLoss::from_changes(&self.changes, t_end, true);
+            s.contact = ContactLoss {
+                per_car: s.contact.per_car,
+                ..ContactLoss::from_changes(&self.changes, t_end, true)
+            };
         }
         (self.ts, s)
     }
@@ -975,7 +1162,7 @@ fn bare_recorder(grid: &Grid, nq: usize) -> Recorder<'static> {
         ts: TimeSeries {
             rows: Vec::with_capacity(grid.n + 1),
             modal: Vec::with_capacity((grid.n + 1) * nq),
-            wheel: false,
+            ..Default::default()
         },
         summary: SummaryBuilder::new(&Scenario::default(), VehicleKind::Force),
         changes: Vec::new(),
