@@ -289,9 +289,14 @@ fn bad_input_gives_one_line_errors() {
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "-1"]), "--monitor");
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "0"]), "supports");
     fails_with_one_line(&with(&["--speeds", "300", "--monitor", "1L"]), "supports");
+    // A RailCar train is --cars N, not an axle list; --cars is for it alone.
     fails_with_one_line(
         &with(&["--speeds", "300", "--model", "railcar"]),
-        "not available yet",
+        "--cars N",
+    );
+    fails_with_one_line(
+        &with(&["--speeds", "300", "--cars", "3"]),
+        "--model railcar",
     );
     fails_with_one_line(
         &with(&[

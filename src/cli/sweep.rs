@@ -16,7 +16,7 @@ use crate::sweep::{output, plot, run, run_all, Method, Model, Shard, SweepOutcom
 pub enum ModelArg {
     /// Moving axle loads (exact modal step by default).
     MovingForce,
-    /// Train of 10-DOF RailCars (not available yet).
+    /// Train of --cars 10-DOF RailCars (--car-length apart), integrated monolithically.
     Railcar,
     /// One sprung mass per axle, mass P/g (--vehicle oscillator|wheel), integrated monolithically.
     SprungAxle,
@@ -77,14 +77,21 @@ pub struct SweepArgs {
     /// Vehicle model.
     #[arg(long, value_enum, default_value_t = ModelArg::MovingForce)]
     pub model: ModelArg,
+    /// Cars of the RailCar train of --model railcar (default 8).
+    #[arg(long, allow_negative_numbers = true)]
+    pub cars: Option<usize>,
+    /// Distance between the front wheelsets of two consecutive RailCars of --model railcar, m
+    /// (default 25).
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
+    pub car_length: Option<f64>,
     /// The vehicle of every axle of --model sprung-axle (default oscillator).
     #[arg(long, value_enum)]
     pub vehicle: Option<AxleVehicleArg>,
-    /// Solution method (default: exact for moving-force; newmark for sprung-axle, at 32 steps per
-    /// period of the bridge's fastest component unless --dt).
+    /// Solution method (default: exact for moving-force; newmark for sprung-axle, at 48 steps per
+    /// period of the fastest bridge or vehicle component unless --dt; rk45 for railcar).
     #[arg(long, value_enum)]
     pub method: Option<SweepMethodArg>,
-    /// Newmark step (s; default 1e-4 for moving-force, 32 steps per fastest period for sprung-axle).
+    /// Newmark step (s; default 1e-4 for moving-force, 48 steps per fastest period otherwise).
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<f64>,
     /// Dormand–Prince relative tolerance (default 1e-8).
@@ -258,13 +265,7 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
         .as_deref()
         .ok_or_else(|| Error::param("--speeds", "is required (e.g. --speeds 140:420:2.5, km/h)"))?;
     let speeds_kmh = input::parse_speeds(speeds)?;
-    if a.train.is_empty() {
-        return Err(Error::param(
-            "--train",
-            "is required (e.g. --train hslm-a1..a10, or a train file)",
-        ));
-    }
-    let trains = input::parse_trains(&a.train)?;
+    let trains = trains(a, model)?;
     let rule = match (&a.modes, a.max_frequency) {
         (Some(_), Some(_)) => {
             return Err(Error::param(
@@ -341,11 +342,44 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
     Ok(plan)
 }
 
+/// The trains of the flags: `--train` for the axle models, `--cars`/`--car-length` for railcar.
+fn trains(a: &SweepArgs, model: Model) -> Result<Vec<crate::sweep::TrainCase>> {
+    if model == Model::Railcar {
+        if !a.train.is_empty() {
+            return Err(Error::param(
+                "--train",
+                "is for --model moving-force or sprung-axle; a RailCar train is --cars N (with --car-length)",
+            ));
+        }
+        let cars = a.cars.unwrap_or(8);
+        let length = a.car_length.unwrap_or(crate::scenario::DEFAULT_CAR_LENGTH);
+        return Ok(vec![crate::sweep::railcar::railcar_train(cars, length)?]);
+    }
+    for (flag, given) in [
+        ("--cars", a.cars.is_some()),
+        ("--car-length", a.car_length.is_some()),
+    ] {
+        if given {
+            return Err(Error::param(flag, "is for --model railcar"));
+        }
+    }
+    if a.train.is_empty() {
+        return Err(Error::param(
+            "--train",
+            "is required (e.g. --train hslm-a1..a10, or a train file)",
+        ));
+    }
+    input::parse_trains(&a.train)
+}
+
 fn method(a: &SweepArgs) -> Result<Method> {
     let not_for = |flag: &str, m: &str| Err(Error::param(flag, format!("is for --method {m}")));
+    // The RailCar's own Newmark solve costs more per step than RK45 takes steps (measured:
+    // 325 against 135 ms per passage of 8 cars on the bench bridge): RK45 is its default.
     let default = match a.model {
         ModelArg::SprungAxle => SweepMethodArg::Newmark,
-        _ => SweepMethodArg::Exact,
+        ModelArg::Railcar => SweepMethodArg::Rk45,
+        ModelArg::MovingForce => SweepMethodArg::Exact,
     };
     match a.method.unwrap_or(default) {
         SweepMethodArg::Exact => {
@@ -385,7 +419,7 @@ fn method(a: &SweepArgs) -> Result<Method> {
             if a.rtol.is_some() {
                 return not_for("--rtol", "rk45");
             }
-            if a.dt.is_none() && a.model == ModelArg::SprungAxle {
+            if a.dt.is_none() && a.model != ModelArg::MovingForce {
                 return Ok(Method::NewmarkPerMode {
                     steps_per_period: crate::sweep::sprung::STEPS_PER_PERIOD,
                 });

@@ -41,6 +41,8 @@ pub enum BenchModel {
     MovingForce,
     /// One sprung mass per axle (the default Newmark against RK45), on a 90-passage subset.
     SprungAxle,
+    /// A train of 8 RailCars on the target's bridge at 140..420 km/h step 35 (9 passages).
+    Railcar,
 }
 
 /// The target wall time (s).
@@ -95,9 +97,13 @@ pub fn run(a: &SweepBenchArgs) -> Result<()> {
         (BenchModel::SprungAxle, v) => v.unwrap_or_default(),
         (_, Some(_)) => return Err(Error::param("--vehicle", "is for --model sprung-axle")),
         (BenchModel::MovingForce, None) => return run_moving_force(a),
+        (BenchModel::Railcar, None) => AxleVehicle::default(),
     };
     if a.study {
         return Err(Error::param("--study", "is for --model moving-force"));
+    }
+    if a.model == BenchModel::Railcar {
+        return run_railcar(a);
     }
     run_sprung(a, vehicle)
 }
@@ -170,6 +176,52 @@ fn run_sprung(a: &SweepBenchArgs, vehicle: AxleVehicle) -> Result<()> {
     );
     println!("  against rk45 rtol 1e-10: max |rel. diff| w_max {ew:.1e}, a_max {ea:.1e} (rk45 rtol 1e-8: {rw:.1e}, {ra:.1e})");
     println!("  against the moving force: max |rel. diff| w_max {dw:.2}, a_max {da:.2} (the interaction)");
+    Ok(())
+}
+
+/// The RailCar bench: 8 default RailCars 25 m apart on the target's bridge at 140..420 km/h step
+/// 35, RK45 at rtol 1e-8 (the default) and Newmark (Fox–Goodwin, 48 steps per fastest period),
+/// the cost per passage and car against the 1 ms target, both against RK45 at rtol 1e-10.
+fn run_railcar(a: &SweepBenchArgs) -> Result<()> {
+    const CARS: usize = 8;
+    let railcar = |method: Method| -> Result<SweepPlan> {
+        let mut p = target_plan(PassageOptions::midspan(15.0).samples_per_period)?;
+        p.speeds_kmh = super::input::parse_speeds("140:420:35")?;
+        p.trains = vec![super::railcar::railcar_train(CARS, 25.0)?];
+        p.model = Model::Railcar;
+        p.method = method;
+        Ok(p)
+    };
+    let nop = || {};
+    let reference = run_all(&railcar(Method::Rk45 { rtol: 1e-10 })?, a.threads, &nop)?;
+    println!(
+        "vbi bench sweep --model railcar: L = 15 m, f1 = 6 Hz, 3 modes, midspan x {CARS} RailCars 25 m apart x 140..420 km/h step 35 = 9 passages, best of {}",
+        a.repeats
+    );
+    let methods = [
+        Method::Rk45 { rtol: 1e-8 },
+        Method::NewmarkPerMode {
+            steps_per_period: super::sprung::STEPS_PER_PERIOD,
+        },
+    ];
+    for method in methods {
+        let plan = railcar(method)?;
+        let mut best = f64::INFINITY;
+        let mut out = None;
+        for _ in 0..a.repeats {
+            let t0 = Instant::now();
+            out = Some(run_all(&plan, a.threads, &nop)?);
+            best = best.min(t0.elapsed().as_secs_f64());
+        }
+        let out = out.expect("at least one repeat");
+        let (ew, ea) = max_rel_diff(&out, &reference);
+        let per_car = best * 1e3 / (plan.jobs() as f64 * CARS as f64);
+        println!(
+            "  {:<44}: {best:>7.3} s ({:.1} ms per passage, {per_car:.2} ms per passage and car: ratio to the 1 ms target {per_car:.2}); against rtol 1e-10 w_max {ew:.1e}, a_max {ea:.1e}",
+            method.describe(),
+            best * 1e3 / plan.jobs() as f64,
+        );
+    }
     Ok(())
 }
 

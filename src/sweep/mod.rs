@@ -9,13 +9,14 @@
 //!
 //! Models plug in through [`PassageSolver`]: the moving force (exact modal step, or Dormand–Prince
 //! / Newmark-β on the same equations) and the sprung axles ([`sprung::SprungAxleSolver`]: one
-//! sprung mass of mass P/g per axle, monolithic modal solve); `railcar` is refused until its
-//! model lands.
+//! sprung mass of mass P/g per axle, monolithic modal solve) and the RailCar trains
+//! ([`railcar::RailCarSolver`]: `--cars N` 10-DOF cars with unilateral wheel–rail contacts).
 
 pub mod bench;
 pub mod input;
 pub mod output;
 pub mod plot;
+pub mod railcar;
 pub mod sprung;
 
 use rayon::prelude::*;
@@ -33,7 +34,7 @@ use crate::physics::{
 pub enum Model {
     /// A train of moving axle loads.
     MovingForce,
-    /// A train of 10-DOF RailCars (issue 12; not available yet).
+    /// A train of identical 10-DOF RailCars (issue 12), monolithically.
     Railcar,
     /// One sprung mass per axle (mass P/g; the seed's oscillator or the wheel preset).
     SprungAxle,
@@ -384,7 +385,7 @@ impl PassageSolver for MovingForceSolver {
     }
 }
 
-/// The solver of the plan's model; the RailCar is refused until it exists.
+/// The solver of the plan's model.
 pub fn solver(plan: &SweepPlan) -> Result<Box<dyn PassageSolver>> {
     match plan.model {
         Model::MovingForce => Ok(Box::new(MovingForceSolver::new(plan)?)),
@@ -392,10 +393,7 @@ pub fn solver(plan: &SweepPlan) -> Result<Box<dyn PassageSolver>> {
             let template = plan.axle_vehicle.params();
             Ok(Box::new(sprung::SprungAxleSolver::new(plan, &template)?))
         }
-        Model::Railcar => Err(Error::param(
-            "--model",
-            "`railcar` is not available yet: the sweep solves moving-force and sprung-axle trains today; the RailCar model plugs in here when it lands (issue 12)",
-        )),
+        Model::Railcar => Ok(Box::new(railcar::RailCarSolver::new(plan)?)),
     }
 }
 

@@ -196,7 +196,7 @@ fn fastest_vehicle(vehicles: &[(f64, VehicleParams)]) -> f64 {
 /// samples: w by the cubic Hermite interpolant of (w, ẇ) on each interval where ẇ changes sign,
 /// a by the parabola through a sample that is a local extremum and its two neighbours.
 #[derive(Default)]
-struct PeakTracker {
+pub(crate) struct PeakTracker {
     peaks: PassagePeaks,
     /// (t, w, ẇ) of the last sample.
     last_w: Option<(f64, f64, f64)>,
@@ -205,7 +205,13 @@ struct PeakTracker {
 }
 
 impl PeakTracker {
-    fn push(&mut self, t: f64, w: f64, wd: f64, a: f64) {
+    /// The peaks so far.
+    pub(crate) fn peaks(&self) -> PassagePeaks {
+        self.peaks
+    }
+
+    /// Takes the sample (t, w, ẇ, a) of a uniform grid.
+    pub(crate) fn push(&mut self, t: f64, w: f64, wd: f64, a: f64) {
         let p = &mut self.peaks;
         p.points += 1;
         if w.abs() > p.w_grid {
@@ -339,7 +345,7 @@ impl super::PassageSolver for SprungAxleSolver {
         }
         Ok(PassagePeaks {
             t_end: grid.t_end(),
-            ..tracker.peaks
+            ..tracker.peaks()
         })
     }
 
