@@ -12,12 +12,12 @@
 //! the sprung axles.
 
 use super::sprung::{PeakTracker, FOX_GOODWIN, G};
-use super::{name_bridge, Method, SweepPlan, TrainCase};
+use super::{Method, SweepPlan, TrainCase};
 use crate::error::{Error, Result};
 use crate::physics::switching::{self, Monitor};
 use crate::physics::{
-    Beam, ExactPassage, ModalBridge, Motion, PassageOptions, PassagePeaks, PassageWork, PointLoad,
-    RailCarParams, RailCarSystem, Train,
+    Beam, ExactPassage, ModalBridge, Motion, PassagePeaks, PassageWork, PointLoad, RailCarParams,
+    RailCarSystem, Train,
 };
 
 /// The plan's train of `cars` default RailCars, front wheelsets `car_length` apart.
@@ -69,21 +69,7 @@ impl RailCarSolver {
             method: plan.method,
             free_vibration: plan.free_vibration,
         };
-        for b in &plan.bridges {
-            let mb = ModalBridge::new(b.params.clone()).map_err(|e| name_bridge(e, &b.name))?;
-            let opts = PassageOptions {
-                monitor: b.monitor,
-                ..PassageOptions::midspan(b.params.length)
-            };
-            let ex = ExactPassage::new(&mb, opts).map_err(|e| name_bridge(e, &b.name))?;
-            s.monitor_shapes.push(
-                (1..=mb.n_modes())
-                    .map(|n| mb.shape(n, b.monitor).0)
-                    .collect(),
-            );
-            s.bridges.push(mb);
-            s.exact.push(ex);
-        }
+        (s.bridges, s.monitor_shapes, s.exact) = super::sprung::modal_bridges(plan)?;
         for t in &plan.trains {
             let cars = t.d.len() / 4;
             let car_length = t.coach_length.unwrap_or(0.0);

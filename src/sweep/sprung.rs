@@ -97,21 +97,7 @@ impl SprungAxleSolver {
             samples: SAMPLES,
             vehicle_omega: Vec::new(),
         };
-        for b in &plan.bridges {
-            let mb = ModalBridge::new(b.params.clone()).map_err(|e| name_bridge(e, &b.name))?;
-            let opts = PassageOptions {
-                monitor: b.monitor,
-                ..PassageOptions::midspan(b.params.length)
-            };
-            let ex = ExactPassage::new(&mb, opts).map_err(|e| name_bridge(e, &b.name))?;
-            s.monitor_shapes.push(
-                (1..=mb.n_modes())
-                    .map(|n| mb.shape(n, b.monitor).0)
-                    .collect(),
-            );
-            s.bridges.push(mb);
-            s.exact.push(ex);
-        }
+        (s.bridges, s.monitor_shapes, s.exact) = modal_bridges(plan)?;
         for t in &plan.trains {
             let train = TrainCase::to_train(t)?;
             let vehicles = axle_vehicles(&train, template, G)?;
@@ -155,6 +141,31 @@ impl SprungAxleSolver {
         self.samples = samples;
         self
     }
+}
+
+/// The plan's modal bridges, their mode shapes at the monitor and their exact moving-force passages
+/// (for the static maximum).
+pub(crate) type ModalBridges = (Vec<ModalBridge>, Vec<Vec<f64>>, Vec<ExactPassage>);
+
+/// [`ModalBridges`] of `plan` (errors name the bridge).
+pub(crate) fn modal_bridges(plan: &SweepPlan) -> Result<ModalBridges> {
+    let mut out: ModalBridges = Default::default();
+    for b in &plan.bridges {
+        let mb = ModalBridge::new(b.params.clone()).map_err(|e| name_bridge(e, &b.name))?;
+        let opts = PassageOptions {
+            monitor: b.monitor,
+            ..PassageOptions::midspan(b.params.length)
+        };
+        let ex = ExactPassage::new(&mb, opts).map_err(|e| name_bridge(e, &b.name))?;
+        out.1.push(
+            (1..=mb.n_modes())
+                .map(|n| mb.shape(n, b.monitor).0)
+                .collect(),
+        );
+        out.0.push(mb);
+        out.2.push(ex);
+    }
+    Ok(out)
 }
 
 /// Steps per period of the fastest bridge component of the default Newmark (the study in
