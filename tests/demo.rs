@@ -280,10 +280,15 @@ fn the_step_size_plot_ignores_infinite_errors() {
             peak_w_mid: peak,
             err_u: f64::NAN,
             peak_u: 0.0,
+            ..Comparison::default()
         },
         on_span: Comparison::default(),
         order: None,
         order_on_span: None,
+        coupling: Default::default(),
+        adaptive: None,
+        cost: Default::default(),
+        failure: None,
         lift_offs: None,
     };
     let dir = tempfile::tempdir().unwrap();

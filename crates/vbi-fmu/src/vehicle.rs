@@ -5,7 +5,7 @@
 //! the input polynomial, the unilateral contact switched at its roots, each loss and return of
 //! contact logged with its time (`logEvents`) and counted (`lift_off_count`, `in_contact`).
 
-use crate::adapter::{Ctx, Glue, Mask, Params, TableModel};
+use crate::adapter::{Ctx, Glue, Mask, Params, StepRecord, TableModel};
 use crate::model::InputPoly;
 use crate::variables::{Check, Table, Variable};
 use vbi_core::{Error, Result};
@@ -182,6 +182,8 @@ impl VehicleGlue {
 }
 
 impl Glue for VehicleGlue {
+    const DIRECTIONAL_DERIVATIVES: bool = true;
+
     fn build(p: &Params) -> Result<Self> {
         let params = VehicleParams {
             mass: p.real(VR_MASS),
@@ -379,6 +381,48 @@ impl Glue for VehicleGlue {
         for m in self.events.drain(..) {
             sink(&m);
         }
+    }
+
+    /// The body is linear (with a wheel: on each side of the unilateral contact): the step
+    /// response to `contact.w`, `contact.v` shifted by (δw, δv) is the body's own exact step from
+    /// rest under (δw, δv) (gravity is a constant load and drops out), its outputs those of the
+    /// perturbation. Sprung mass: δF = c (δu̇ − δv) + k (δu − δw), δa = −δF / M, δz = δw,
+    /// δż = δv. With a wheel, on the side the step ended on (in contact: δF = k_h (δz − δw); in
+    /// the air nothing responds); `contact.v` does not act on it. Position, speed and airborne
+    /// time do not depend on the inputs.
+    fn directional_derivative(
+        &mut self,
+        _c: &Ctx,
+        last: Option<&StepRecord>,
+        seed: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        let (dw, dv) = (seed[0], seed[1]);
+        let p = &self.params;
+        match &mut self.body {
+            Body::Sprung { stepper, .. } => {
+                let (mut du, mut dud) = (0.0, 0.0);
+                if let Some(l) = last {
+                    stepper.advance(&mut du, &mut dud, l.h, |_| (dw, dv))?;
+                }
+                let df = p.suspension_force(du, dud, dw, dv);
+                out.copy_from_slice(&[df, 0.0, 0.0, du, dud, -df / p.mass, dw, dv, 0.0]);
+            }
+            Body::Wheel { stepper, s, .. } => {
+                let contact = s.in_contact;
+                let [du, dud, dz, dzd] = match last {
+                    Some(l) => stepper.perturbation(contact, l.h, dw),
+                    None => [0.0; 4],
+                };
+                let df = match contact {
+                    true => p.contact_stiffness * (dz - dw),
+                    false => 0.0,
+                };
+                let da = -(p.stiffness * (du - dz) + p.damping * (dud - dzd)) / p.mass;
+                out.copy_from_slice(&[df, 0.0, 0.0, du, dud, da, dz, dzd, 0.0]);
+            }
+        }
+        Ok(())
     }
 }
 

@@ -16,6 +16,14 @@ pub(super) struct InputPoly {
     pub order: usize,
 }
 
+impl InputPoly {
+    /// u(t_k + τ).
+    #[inline]
+    pub fn value(&self, tau: f64) -> f64 {
+        self.u0 + self.d[0] * tau + 0.5 * self.d[1] * tau * tau
+    }
+}
+
 /// Send buffers of one component.
 #[derive(Clone, Debug, Default)]
 struct Buffers {
@@ -77,6 +85,7 @@ impl Inputs {
     /// (all inputs in one `fmi2SetReal`; a set clears input derivatives), then the derivatives.
     /// Only the orders the polynomial knows are sent: an FMU told "derivative = 0" may treat that
     /// differently from "no derivative" (the Bridge then ignores `contact.vx`).
+    #[inline(always)]
     pub fn send<S: CoSimSlave>(
         &mut self,
         c: usize,
