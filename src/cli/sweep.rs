@@ -85,10 +85,11 @@ pub struct SweepArgs {
     /// The vehicle of every axle of --model sprung-axle (default oscillator).
     #[arg(long, value_enum)]
     pub vehicle: Option<AxleVehicleArg>,
-    /// Solution method (default: exact for moving-force, rk45 for sprung-axle).
+    /// Solution method (default: exact for moving-force; newmark for sprung-axle, at 48 steps per
+    /// period of the fastest bridge or vehicle component unless --dt; newmark for railcar).
     #[arg(long, value_enum)]
     pub method: Option<SweepMethodArg>,
-    /// Newmark step (s; default 1e-4).
+    /// Newmark step (s; default 1e-4 for moving-force, 48 steps per fastest period otherwise).
     #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<f64>,
     /// Dormand–Prince relative tolerance (default 1e-8).
@@ -432,8 +433,9 @@ fn railcar_method(a: &SweepArgs, bridges: &[BridgeCase], spec: &RailCarTrain) ->
 
 fn method(a: &SweepArgs) -> Result<Method> {
     let not_for = |flag: &str, m: &str| Err(Error::param(flag, format!("is for --method {m}")));
+    // (--model railcar takes railcar_method.)
     let default = match a.model {
-        ModelArg::SprungAxle => SweepMethodArg::Rk45,
+        ModelArg::SprungAxle => SweepMethodArg::Newmark,
         _ => SweepMethodArg::Exact,
     };
     match a.method.unwrap_or(default) {
@@ -473,6 +475,11 @@ fn method(a: &SweepArgs) -> Result<Method> {
         SweepMethodArg::Newmark => {
             if a.rtol.is_some() {
                 return not_for("--rtol", "rk45");
+            }
+            if a.dt.is_none() && a.model != ModelArg::MovingForce {
+                return Ok(Method::NewmarkPerMode {
+                    steps_per_period: crate::sweep::sprung::STEPS_PER_PERIOD,
+                });
             }
             let dt = a.dt.unwrap_or(1e-4);
             if !(dt.is_finite() && dt > 0.0 && dt <= 0.01) {

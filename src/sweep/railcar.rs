@@ -145,6 +145,7 @@ impl RailCarSolver {
             Method::Newmark { dt } => dt,
             Method::Exact { .. } => return Err(refused("exact")),
             Method::Rk45 { .. } => return Err(refused("rk45")),
+            Method::NewmarkPerMode { .. } => return Err(refused("newmark per mode")),
         };
         let mut s = RailCarSolver {
             passages: Vec::new(),
