@@ -726,11 +726,12 @@ fn check_contact_connections(
     vn: &str,
     back: bool,
 ) -> std::result::Result<(), String> {
-    let forward =
-        ["F", "x", "vx"].map(|p| (format!("{vn}.contact.{p}"), format!("{bn}.contact.{p}")));
-    let backward = ["w", "v"].map(|p| (format!("{bn}.contact.{p}"), format!("{vn}.contact.{p}")));
-    let n = if back { 5 } else { 3 };
-    let mut expected: Vec<(String, String)> = forward.into_iter().chain(backward).take(n).collect();
+    let (vehicle_port, bridge_port) = (format!("{vn}.contact"), format!("{bn}.contact"));
+    let mut expected: Vec<(String, String)> =
+        crate::systems::contact_connections(&vehicle_port, &bridge_port, back)
+            .into_iter()
+            .map(|c| (c.from, c.to))
+            .collect();
     let mut given: Vec<(String, String)> = (spec.connections.iter())
         .map(|c| (c.from.clone(), c.to.clone()))
         .collect();

@@ -143,19 +143,10 @@ fn check_connections(spec: &SystemSpec, bn: &str, cars: &[Car]) -> Result<(), St
     let mut expected = BTreeSet::new();
     for (c, car) in cars.iter().enumerate() {
         for k in 1..=4 {
-            let b = 4 * c + k;
-            for p in ["F", "x", "vx"] {
-                expected.insert((
-                    format!("{}.contact[{k}].{p}", car.name),
-                    format!("{bn}.contact[{b}].{p}"),
-                ));
-            }
-            for p in ["w", "v"] {
-                expected.insert((
-                    format!("{bn}.contact[{b}].{p}"),
-                    format!("{}.contact[{k}].{p}", car.name),
-                ));
-            }
+            let car_port = format!("{}.contact[{k}]", car.name);
+            let bridge_port = format!("{bn}.contact[{}]", 4 * c + k);
+            let pairs = crate::systems::contact_connections(&car_port, &bridge_port, true);
+            expected.extend(pairs.into_iter().map(|p| (p.from, p.to)));
         }
     }
     let given: BTreeSet<(String, String)> = spec

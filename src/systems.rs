@@ -79,8 +79,13 @@ fn component(name: &str, fmu: PathBuf, parameters: BTreeMap<String, f64>) -> Com
 
 /// The connections of one contact between a vehicle's `vehicle_port` (e.g. `axle1.contact`) and
 /// the Bridge's `bridge_port` (`bridge.contact` or `bridge.contact[k]`): the vehicle's F, x, vx
-/// to the Bridge and, for a vehicle that follows the deck (`back`), the Bridge's w, v to it.
-fn contact_connections(vehicle_port: &str, bridge_port: &str, back: bool) -> Vec<ConnectionSpec> {
+/// to the Bridge and, for a vehicle that follows the deck (`back`), the Bridge's w, v to it. The
+/// systems are built from it and the monolithic counterparts of `--system` files checked with it.
+pub(crate) fn contact_connections(
+    vehicle_port: &str,
+    bridge_port: &str,
+    back: bool,
+) -> Vec<ConnectionSpec> {
     let forward = ["F", "x", "vx"].map(|p| {
         connection(
             &format!("{vehicle_port}.{p}"),
