@@ -3,6 +3,8 @@
 //! H <= 0).
 
 mod cfmu;
+mod cli_util;
+use cli_util::fails_with_one_line;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -23,14 +25,6 @@ fn vbi(args: &[&str]) -> Output {
         .args(args)
         .output()
         .unwrap()
-}
-
-fn fails_with_one_line(out: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "expected failure, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
-    assert!(err.contains(needle), "`{needle}` not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
 }
 
 fn d() -> &'static str {

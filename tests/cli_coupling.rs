@@ -4,6 +4,8 @@
 //! with its Pareto plot.
 
 mod cfmu;
+mod cli_util;
+use cli_util::{fails_with_one_line, ok};
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -25,24 +27,6 @@ fn vbi(args: &[&str]) -> Output {
         .arg(fmus())
         .output()
         .unwrap()
-}
-
-fn ok(out: &Output) -> String {
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "{stdout} {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
-}
-
-fn fails_with_one_line(out: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "expected failure, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
-    assert!(err.contains(needle), "`{needle}` not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
 }
 
 /// The number after `key` in `text` (e.g. `true error 3.4e-5`).

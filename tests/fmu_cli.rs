@@ -2,6 +2,9 @@
 //! next to the three FMUs, the checked-in XML as written, and one-line errors for a bad K or a
 //! missing `--out`.
 
+mod cli_util;
+use cli_util::fails_with_one_line;
+
 use std::io::Read;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -13,14 +16,6 @@ fn vbi(args: &[&str]) -> Output {
         .args(args)
         .output()
         .unwrap()
-}
-
-fn fails_with_one_line(out: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "expected failure, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
-    assert!(err.contains(needle), "`{needle}` not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
 }
 
 fn zip_entry(fmu: &Path, name: &str) -> Vec<u8> {

@@ -2,6 +2,9 @@
 //! 2 threads byte for byte, resonance speeds of the HSLM on the 15 m bridge, bridge lists, and
 //! the one-line errors of bad input.
 
+mod cli_util;
+use cli_util::fails_with_one_line;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -24,14 +27,6 @@ fn ok(out: Output) -> String {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "failed: {err}");
     String::from_utf8(out.stdout).unwrap()
-}
-
-fn fails_with_one_line(out: &Output, needle: &str) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "expected failure, stderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err:?}");
-    assert!(err.contains(needle), "`{needle}` not in: {err}");
-    assert!(!err.contains("panicked"), "{err}");
 }
 
 /// The sweep issue's bridge.
