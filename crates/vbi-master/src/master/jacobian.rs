@@ -1,99 +1,144 @@
-//! Interface-Jacobian coupling (after Kübler & Schiehlen 2000; Sadjina et al. 2017): the slaves'
-//! step-response sensitivities assembled into the linear interface problem of a macro step.
+//! Interface-Jacobian coupling (after Kübler & Schiehlen 2000; Sadjina et al. 2017; the
+//! sequential form of Schweizer et al.): the slaves' step-response sensitivities, chained over
+//! the stepping order, in the linear interface problem of a macro step.
 //!
-//! A predictor step from the explicit extrapolation E (order p) gives each output at t_{k+1}, y⁰.
-//! Each slave then reports, through fmi2GetDirectionalDerivative, J = ∂y(t_{k+1})/∂u: how its
+//! The unknowns x are the end values (at t_{k+1}) of the connections whose destination cannot
+//! see the source's new value within the pass, as in the iterative schemes: every connection
+//! under Jacobi; under Gauss–Seidel only the *cut* connections, whose source steps after the
+//! destination (the others are interpolated through the source's new value, read right after
+//! its step). The inputs are interpolated (order p) through the past accepted values and x, so
+//! they stay continuous at t_k. A sweep steps every component in order from x⁰ = E(t_{k+1})
+//! (the explicit extrapolation, order p) and gives the residual r = H(x) − x of the unknowns,
+//! H the sources' outputs at t_{k+1}; the first sweep is accepted when r is within tolerance.
+//!
+//! Each slave reports, through fmi2GetDirectionalDerivative, J_c = ∂y_c(t_{k+1})/∂u_c: how its
 //! outputs at the end of the step respond to each input's value shifted by a constant over the
-//! step (the convention of this project's FMUs; it includes the direct feedthrough). With the
-//! inputs E + δ the coupling conditions u_ci(t_{k+1}) = y_src(ci)(t_{k+1}) read, to first order,
+//! step (the convention of this project's FMUs; it includes the direct feedthrough). The total
+//! derivative of a component's outputs with respect to the unknowns follows the stepping order
+//! (forward chain rule): D_c = Σ_i J_c[:, i] e_i, where the input i's row e_i is the unit row of
+//! its unknown (a cut connection) or the row D_src of its source's output (interpolated, the
+//! source stepped earlier). With G the rows of D at the unknowns' sources,
 //!
 //! ```text
-//! δ_ci − Σ_j J_src[o(ci), j] δ_(input j of src) = y⁰_src(ci) − E_ci(t_{k+1})     for every ci,
+//! (I − G) δ = r,   x ← x + δ,
 //! ```
 //!
-//! one dense system (I − L J) δ = r⁰ over the connections, solved by LU with partial pivoting. The
-//! slaves are restored and step again. Inside a stretch between restart times the unknowns are
-//! the end values x the inputs are interpolated through (order p, as in the iterative schemes:
-//! x⁰ = E(t_{k+1}), x ← x + δ), so the inputs stay continuous at t_k and the converged step is
-//! the iterative schemes' fixed point; J is then the exact derivative for p = 0 and, for p ≥ 1,
-//! that of a constant shift where the interpolation moves only the end (close for the stiff
-//! contacts this scheme is for, whose end values follow the end inputs quasi-statically), so
-//! a linear step takes one or two corrections. Across a restart time (no interpolation) the
-//! extrapolation itself is shifted, E + δ, for which J is exact. Where a slave is not linear (a contact that opens) the residual that remains is
-//! reduced by quasi-Newton iterations: the inverse of the matrix corrected by Broyden's rank-one
-//! updates from each correction's effect, the sensitivities asked for again from the newest step
-//! when a correction did not reduce the residual.
+//! one dense system over the unknowns, solved by LU with partial pivoting; the slaves are
+//! restored and step again. Under Jacobi G = L J, the coupling conditions of every connection.
+//! J is the exact derivative for p = 0; for p ≥ 1 the unknowns move only the end of the
+//! interpolated input (the step sees a fraction of a constant shift), so the first correction
+//! is inexact. The inverse (I − G)⁻¹ is kept over the steps of the same length and corrected by
+//! the secant pairs (δ, Δr) of the last corrections ([`super::secant`]: a multi-secant update
+//! with the sensitivities as its prior), which learn what the constant-shift sensitivities miss:
+//! on the wheel's linear contact, after a few steps, one correction lands within tolerance. The
+//! sensitivities are asked for again (and the pairs forgotten) when a correction made the
+//! residual grow (a contact that switched) or the step length changed. Where a slave is not
+//! linear (a contact that opens) the same quasi-Newton iteration reduces the residual that
+//! remains. A step across a restart time is explicit (the step loop's rule), so the unknowns
+//! are always end values.
 //!
 //! Sensitivities are asked for one input at a time (one fmi2GetDirectionalDerivative call each),
-//! skipping an input whose connection's source responds to none of its own inputs (a zero row in
-//! its Jacobian, e.g. a prescribed position) when that connection's residual is within tolerance:
-//! the column would multiply a shift that is zero to tolerance.
+//! skipping an input no unknown reaches (a zero row e_i: under Gauss–Seidel the Bridge's contact
+//! position, whose source responds to nothing) and, for an unknown's own input, one whose
+//! source responds to none of its own inputs (a zero row in its Jacobian, e.g. a prescribed
+//! position) when that connection's residual is within tolerance: the column would multiply a
+//! shift that is zero to tolerance.
 
 use super::implicit::Attempt;
+use super::secant::Secant;
 use super::topology::Topology;
-use super::{CoSimSlave, Interval, Master, Source};
+use super::{Algorithm, CoSimSlave, Interval, Master, Source};
 use vbi_core::{Error, Result};
+
+/// A secant pair whose residual change is below this many tolerances, or this fraction of the
+/// unknown's weight (its scale), everywhere is left out: near round-off it would teach the noise.
+const PAIR_MIN: f64 = 10.0;
+const PAIR_MIN_REL: f64 = 1e-9;
 
 #[derive(Clone, Debug)]
 pub(super) struct InterfaceJacobian {
+    /// The connections that are unknowns (see the module docs), and each connection's index
+    /// among them (None: interpolated through its source's new value).
+    unknowns: Vec<usize>,
+    index: Vec<Option<usize>>,
     n: usize,
     /// Per component: ∂ exchanged outputs / ∂ connected inputs, column-major (n_out × n_in).
     j: Vec<Vec<f64>>,
+    /// Per component: ∂ exchanged outputs / ∂ unknowns along the stepping order, row-major
+    /// (n_out × n).
+    d: Vec<Vec<f64>>,
     seed: Vec<Vec<f64>>,
     col: Vec<Vec<f64>>,
+    /// The row e_i of the input being differentiated (scratch).
+    e: Vec<f64>,
     done: Vec<bool>,
-    /// I − L J (row-major), factored in place; row permutation.
+    /// I − G (row-major), factored in place; row permutation.
     a: Vec<f64>,
     piv: Vec<usize>,
+    /// The unknowns' residuals and tolerances.
     r: Vec<f64>,
+    tol: Vec<f64>,
     /// The Newton correction.
     delta: Vec<f64>,
+    /// Per connection: its residual is within tolerance (unknowns only).
     small: Vec<bool>,
-    /// (I − L J)⁻¹ (row-major), updated by Broyden's rank-one corrections between refreshes,
-    /// the residual before the last correction, and scratch.
+    /// (I − G)⁻¹ (row-major) of the last factorisation, the secant pairs that correct it, the
+    /// unknowns' weights, the residual before the last correction, and scratch.
     inv: Vec<f64>,
+    secant: Secant,
+    wt: Vec<f64>,
     r_prev: Vec<f64>,
     y: Vec<f64>,
     z: Vec<f64>,
-    /// The step length and kind of unknowns (end values or shifts) `inv` was made for, while
-    /// it may be reused by the next step.
-    valid: Option<(f64, bool)>,
+    /// The step length `inv` was made for, while it may be reused by the next step.
+    valid: Option<f64>,
 }
 
-/// A correction that reduced the residual by less than this factor, with an inverse carried
-/// over from an earlier step, asks for the sensitivities again.
-const REUSE_MIN_REDUCTION: f64 = 0.1;
-
 impl InterfaceJacobian {
-    pub fn new(topo: &Topology) -> Self {
-        let n = topo.conns.len();
+    pub fn new(topo: &Topology, algorithm: Algorithm) -> Self {
+        let gs = algorithm == Algorithm::GaussSeidel;
+        let unknowns: Vec<usize> = (0..topo.conns.len())
+            .filter(|&ci| !(gs && topo.conns[ci].interp))
+            .collect();
+        let mut index = vec![None; topo.conns.len()];
+        for (k, &ci) in unknowns.iter().enumerate() {
+            index[ci] = Some(k);
+        }
+        let n = unknowns.len();
         let per = |f: &dyn Fn(usize, usize) -> usize| -> Vec<Vec<f64>> {
             (topo.ports.iter())
                 .map(|p| vec![0.0; f(p.out_vrs.len(), p.in_vrs.len())])
                 .collect()
         };
         InterfaceJacobian {
+            unknowns,
+            index,
             n,
             j: per(&|o, i| o * i),
+            d: per(&|o, _| o * n),
             seed: per(&|_, i| i),
             col: per(&|o, _| o),
+            e: vec![0.0; n],
             done: vec![false; topo.ports.len()],
             a: vec![0.0; n * n],
             piv: vec![0; n],
             r: vec![0.0; n],
+            tol: vec![0.0; n],
             delta: vec![0.0; n],
             inv: vec![0.0; n * n],
+            secant: Secant::new(n),
+            wt: vec![1.0; n],
             r_prev: vec![0.0; n],
             y: vec![0.0; n],
             z: vec![0.0; n],
-            small: vec![false; n],
+            small: vec![false; topo.conns.len()],
             valid: None,
         }
     }
 
-    /// True when the inverse of an earlier step fits a step of length `h` with these unknowns.
-    fn reusable(&self, h: f64, by_end_values: bool) -> bool {
-        matches!(self.valid, Some((h0, e)) if e == by_end_values && (h - h0).abs() <= 1e-9 * h0)
+    /// True when the inverse of an earlier step fits a step of length `h`.
+    fn reusable(&self, h: f64) -> bool {
+        matches!(self.valid, Some(h0) if (h - h0).abs() <= 1e-9 * h0)
     }
 
     /// True when output slot `o` of component `c` responds to none of the inputs asked for.
@@ -103,7 +148,7 @@ impl InterfaceJacobian {
     }
 
     /// The next component to differentiate: in stepping order, one whose inputs' sources are all
-    /// known, else the first left.
+    /// known, else the first left (whose interpolated inputs' sources, stepped earlier, are).
     fn next(&self, topo: &Topology) -> Option<usize> {
         let left = || topo.order.iter().copied().filter(|&c| !self.done[c]);
         let ready =
@@ -111,21 +156,41 @@ impl InterfaceJacobian {
         left().find(|&c| ready(c)).or_else(|| left().next())
     }
 
-    /// Asks every coupled slave for its step-response sensitivities (see the module docs);
-    /// returns the number of directional derivatives asked for.
+    /// Input `ci`'s row e (into `self.e`): ∂ input / ∂ unknowns; false when no unknown reaches
+    /// it, or (an unknown's own input) it may be skipped (see the module docs).
+    fn input_row(&mut self, topo: &Topology, ci: usize) -> bool {
+        let cn = topo.conns[ci];
+        match self.index[ci] {
+            Some(k) => {
+                self.e.fill(0.0);
+                self.e[k] = 1.0;
+                let skip =
+                    self.small[ci] && self.done[cn.src] && self.row_zero(topo, cn.src, cn.src_slot);
+                !skip
+            }
+            None => {
+                let n = self.n;
+                let row = &self.d[cn.src][cn.src_slot * n..(cn.src_slot + 1) * n];
+                self.e.copy_from_slice(row);
+                self.e.iter().any(|&v| v != 0.0)
+            }
+        }
+    }
+
+    /// Asks every coupled slave for its step-response sensitivities and chains them over the
+    /// stepping order (see the module docs); returns the number of directional derivatives
+    /// asked for.
     pub fn evaluate<S: CoSimSlave>(&mut self, slaves: &mut [S], topo: &Topology) -> Result<usize> {
         self.done.fill(false);
-        let mut asked = 0;
+        let (n, mut asked) = (self.n, 0);
         while let Some(c) = self.next(topo) {
             let port = &topo.ports[c];
             let n_out = port.out_vrs.len();
+            self.d[c].fill(0.0);
             for i in 0..port.in_vrs.len() {
-                let cn = topo.conns[port.in_conn[i]];
-                let skip = self.small[port.in_conn[i]]
-                    && self.done[cn.src]
-                    && self.row_zero(topo, cn.src, cn.src_slot);
+                let needed = self.input_row(topo, port.in_conn[i]);
                 let col = &mut self.j[c][i * n_out..(i + 1) * n_out];
-                if skip || n_out == 0 {
+                if !needed || n_out == 0 {
                     col.fill(0.0);
                     continue;
                 }
@@ -140,31 +205,37 @@ impl InterfaceJacobian {
                 )?;
                 col.copy_from_slice(&self.col[c]);
                 asked += 1;
+                for (o, &jo) in self.col[c].iter().enumerate() {
+                    let row = &mut self.d[c][o * n..(o + 1) * n];
+                    for (dk, &ek) in row.iter_mut().zip(&self.e) {
+                        *dk += jo * ek;
+                    }
+                }
             }
             self.done[c] = true;
         }
         Ok(asked)
     }
 
-    /// Assembles and factors I − L J.
+    /// Assembles and factors I − G, and forms its inverse.
     pub fn factor(&mut self, topo: &Topology, t: f64) -> Result<()> {
         let n = self.n;
         self.a.fill(0.0);
-        for (ci, cn) in topo.conns.iter().enumerate() {
-            self.a[ci * n + ci] = 1.0;
-            let src = &topo.ports[cn.src];
-            let n_out = src.out_vrs.len();
-            for (i, &cj) in src.in_conn.iter().enumerate() {
-                self.a[ci * n + cj] -= self.j[cn.src][i * n_out + cn.src_slot];
+        for (k, &ci) in self.unknowns.iter().enumerate() {
+            let cn = topo.conns[ci];
+            let g = &self.d[cn.src][cn.src_slot * n..(cn.src_slot + 1) * n];
+            for (m, &gm) in g.iter().enumerate() {
+                self.a[k * n + m] = -gm;
             }
+            self.a[k * n + k] += 1.0;
         }
         lu(&mut self.a, &mut self.piv, n).map_err(|k| {
             Error::Solver(format!(
                 "the interface Jacobian is singular at t = {t:.9} s (connection {})",
-                topo.names[k]
+                topo.names[self.unknowns[k]]
             ))
         })?;
-        // The inverse, column by column (n is the number of connections: a few).
+        // The inverse, column by column (n is the number of unknowns: a few).
         for j in 0..n {
             self.y.fill(0.0);
             self.y[j] = 1.0;
@@ -175,45 +246,26 @@ impl InterfaceJacobian {
         }
         Ok(())
     }
-
-    /// Broyden's ("good") rank-one update of the inverse after the correction `delta` changed
-    /// the residual from `r_prev` to `r`: the secant condition inv (r_prev − r) = delta, so the
-    /// next corrections learn what the constant-shift sensitivities miss (the interpolation
-    /// through the end values moves the inputs inside the step by less than a shift).
-    fn broyden(&mut self) {
-        let n = self.n;
-        for i in 0..n {
-            self.y[i] = self.r_prev[i] - self.r[i];
-        }
-        // z = inv y; u = delta − z; w = deltaᵀ inv.
-        for i in 0..n {
-            self.z[i] = (0..n).map(|j| self.inv[i * n + j] * self.y[j]).sum();
-        }
-        let denom: f64 = (0..n).map(|i| self.delta[i] * self.z[i]).sum();
-        if !(denom.abs() > 1e-300 && denom.is_finite()) {
-            return;
-        }
-        for i in 0..n {
-            self.z[i] = (self.delta[i] - self.z[i]) / denom;
-        }
-        for j in 0..n {
-            self.y[j] = (0..n).map(|i| self.delta[i] * self.inv[i * n + j]).sum();
-        }
-        for i in 0..n {
-            for j in 0..n {
-                self.inv[i * n + j] += self.z[i] * self.y[j];
-            }
-        }
+    /// The correction δ for the residuals in `self.r`, into `self.delta`: the inverse of
+    /// the last factorisation corrected by the secant pairs (the residual kept for the next pair).
+    fn solve_into_delta(&mut self) {
+        (self.secant).correct(&self.inv, &self.wt, &self.r, &mut self.delta);
+        self.r_prev.copy_from_slice(&self.r);
     }
 
-    /// The correction δ = inv r for the residuals in `self.r`, into `self.delta` (the residual
-    /// kept for the next Broyden update).
-    fn solve_into_delta(&mut self) {
-        let n = self.n;
-        for i in 0..n {
-            self.delta[i] = (0..n).map(|j| self.inv[i * n + j] * self.r[j]).sum();
+    /// The last correction changed the residual from `r_prev` to `r`: a secant pair, kept
+    /// when the change stands out of round-off somewhere (at least [`PAIR_MIN`] tolerances and
+    /// [`PAIR_MIN_REL`] of the unknown's weight).
+    fn learn(&mut self) {
+        let mut informative = false;
+        for i in 0..self.n {
+            self.y[i] = self.r_prev[i] - self.r[i];
+            let floor = (PAIR_MIN * self.tol[i]).max(PAIR_MIN_REL * self.wt[i]);
+            informative |= self.y[i].abs() >= floor;
         }
-        self.r_prev.copy_from_slice(&self.r);
+        if informative {
+            self.secant.push(&self.y, &self.delta);
+        }
     }
 }
 
@@ -275,51 +327,42 @@ impl<S: CoSimSlave> Master<S> {
 
     fn jacobian_with(&mut self, jac: &mut InterfaceJacobian, iv: &Interval) -> Result<Attempt> {
         let (max_iter, h) = (self.opts.iteration.max_iter, iv.tn - iv.t);
-        // Inside a stretch the unknowns are the end values the inputs are interpolated through
-        // (as the iterative schemes'): no jump at t_k. Across a restart (no interpolation
-        // there) the extrapolation is shifted.
-        let by_end_values = !iv.restart;
-        self.shift.fill(0.0);
-        if by_end_values {
-            for ci in 0..jac.n {
-                self.guess[ci] = self.history.extrapolation(ci).value(h);
-            }
-            self.source = Source::Guess;
-        } else {
-            self.source = Source::Predicted;
+        if iv.restart {
+            return Err(Error::Msg(
+                "jacobian_step: a step across a restart time is explicit".into(),
+            ));
         }
+        let rtol = self.opts.iteration.rtol;
+        for (k, &ci) in jac.unknowns.iter().enumerate() {
+            self.guess[ci] = self.history.extrapolation(ci).value(h);
+            jac.wt[k] = self.scales.weight(ci, rtol, self.guess[ci]);
+        }
+        self.source = Source::Guess;
         self.advance_reading(iv)?;
         let mut a = self.interface_residual(jac, iv, 1);
         // The inverse of the last step, corrected by Broyden's updates, while the step length
-        // and kind of unknowns stay: the sensitivities move little from step to step.
-        let mut refresh = !jac.reusable(h, by_end_values);
-        let mut fresh = false;
+        // stays: the sensitivities move little from step to step.
+        let mut refresh = !jac.reusable(h);
         while !a.converged && a.iters < max_iter {
             if refresh {
                 self.stats.derivatives += jac.evaluate(&mut self.slaves, &self.topo)?;
                 jac.factor(&self.topo, iv.t)?;
-                jac.valid = Some((h, by_end_values));
-                fresh = true;
+                jac.secant.clear();
+                jac.valid = Some(h);
             }
             jac.solve_into_delta();
-            let unknowns = match by_end_values {
-                true => &mut self.guess,
-                false => &mut self.shift,
-            };
-            for (s, d) in unknowns.iter_mut().zip(&jac.delta) {
-                *s += d;
+            for (&ci, d) in jac.unknowns.iter().zip(&jac.delta) {
+                self.guess[ci] += d;
             }
             self.restore()?;
             self.advance_reading(iv)?;
             let ratio = a.residual / a.tolerance;
             a = self.interface_residual(jac, iv, a.iters + 1);
             // Refresh the sensitivities when the last correction made things worse (a contact
-            // that switched) or, with an inverse carried over, did not reduce the residual
-            // tenfold; else learn from it (Broyden).
-            let now = a.residual / a.tolerance;
-            refresh = now > ratio || (!fresh && now > REUSE_MIN_REDUCTION * ratio);
-            if !refresh && !a.converged {
-                jac.broyden();
+            // that switched, or secant pairs of another regime); else learn from it.
+            refresh = a.residual / a.tolerance > ratio;
+            if !refresh {
+                jac.learn();
             }
         }
         if !a.converged {
@@ -332,21 +375,22 @@ impl<S: CoSimSlave> Master<S> {
         Ok(a)
     }
 
-    /// Steps every component in order from its (shifted) predictions and reads its exchanged
-    /// outputs right after its step (before any input is set again).
+    /// Steps every component in order from its inputs (interpolated through the unknowns or,
+    /// Gauss–Seidel, through the new values of the components stepped before it) and reads its
+    /// exchanged outputs right after its step (before any input is set again).
     fn advance_reading(&mut self, iv: &Interval) -> Result<()> {
         for i in 0..self.step_order.len() {
             let c = self.step_order[i];
             self.step_component(c, iv)?;
-            if !self.topo.ports[c].out_vrs.is_empty() {
+            if !self.read_after_step[c] && !self.topo.ports[c].out_vrs.is_empty() {
                 self.plan.read_outputs(c, &mut self.slaves[c])?;
             }
         }
         Ok(())
     }
 
-    /// The coupling residuals r_ci = y_src(t_{k+1}) − u_ci(t_{k+1}) of the step just taken, into
-    /// `jac.r`, and their check against the tolerances.
+    /// The residuals r_k = y_src(t_{k+1}) − u(t_{k+1}) of the unknowns for the step just
+    /// taken, into `jac.r`, and their check against the tolerances.
     fn interface_residual(
         &self,
         jac: &mut InterfaceJacobian,
@@ -355,10 +399,11 @@ impl<S: CoSimSlave> Master<S> {
     ) -> Attempt {
         let (rtol, h) = (self.opts.iteration.rtol, iv.tn - iv.t);
         let mut a = Attempt::start(iters);
-        for ci in 0..jac.n {
+        for (k, &ci) in jac.unknowns.iter().enumerate() {
             let y = self.plan.source_value(ci);
-            jac.r[ci] = y - self.inputs.poly[ci].value(h);
-            jac.small[ci] = a.check(ci, jac.r[ci], self.scales.threshold(ci, rtol, y));
+            jac.r[k] = y - self.inputs.poly[ci].value(h);
+            jac.tol[k] = self.scales.threshold(ci, rtol, y);
+            jac.small[ci] = a.check(ci, jac.r[k], jac.tol[k]);
         }
         a
     }

@@ -40,7 +40,7 @@
 //! | `schedule::Schedule` | the communication points (grid + restart points) |
 //! | `interface::Scales` | per connection: tolerances, scales, largest error estimate |
 //! | `implicit::Iteration`, `accel::Accelerator` | the iterations' unknowns and their updates |
-//! | `jacobian::InterfaceJacobian` | step-response sensitivities and the interface solve |
+//! | `jacobian::InterfaceJacobian`, `secant::Secant` | step-response sensitivities chained over the order, the interface solve and its secant correction |
 //! | `adaptive::Clock` | the adaptive step's points and PI controller |
 //! | `energy::Energy` | the power bonds' energy residuals and NEPCE offsets |
 //!
@@ -62,9 +62,10 @@
 //!   through an iterate of the end values, updated by relaxation (constant or Aitken) or by
 //!   interface quasi-Newton (`accel`), until every connection's residual is within
 //!   atol + rtol · scale (`interface`); a step that does not converge is an error.
-//! - **Jacobian** (`jacobian`): a predictor step, the slaves' step-response sensitivities
-//!   (fmi2GetDirectionalDerivative), one linear solve of the interface problem, a corrector
-//!   step (Newton iterations where the slaves are not linear).
+//! - **Jacobian** (`jacobian`): a first sweep from the extrapolated end values, the slaves'
+//!   step-response sensitivities (fmi2GetDirectionalDerivative; Gauss–Seidel: chained over
+//!   the stepping order, the unknowns only the cut connections), one linear solve of the
+//!   interface problem, a corrected sweep (quasi-Newton where the first is not enough).
 //! - **Adaptive** macro steps (`adaptive`) with any scheme: a local error estimate from the
 //!   inputs' defects, a PI controller, rejected steps rolled back, landing exactly on restart
 //!   times. Iterated schemes and adaptive steps also put a point just before each restart time.
@@ -90,6 +91,7 @@ mod options;
 mod plan;
 mod recorder;
 mod schedule;
+mod secant;
 mod slave;
 mod stats;
 pub mod system;
@@ -215,7 +217,8 @@ impl<S: CoSimSlave> Master<S> {
         let rows = clock.as_ref().map_or(grid.n + 1, |c| c.expected_rows());
         let recorder = Recorder::new(&recorded, &plan, slaves.len(), rows);
         let iteration = Iteration::new(&topo, &opts);
-        let jacobian = (opts.coupling == Coupling::Jacobian).then(|| InterfaceJacobian::new(&topo));
+        let jacobian = (opts.coupling == Coupling::Jacobian)
+            .then(|| InterfaceJacobian::new(&topo, opts.algorithm));
         let snapshot = (!fast).then(|| plan.snapshot());
         let energy = Energy::new(&opts.power_bonds, opts.nepce);
         let calls_at_start = total_calls(&slaves);

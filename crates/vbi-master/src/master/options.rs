@@ -37,9 +37,11 @@ pub enum Coupling {
     /// Jacobian (IQN-ILS) reusing the last steps' iterations.
     IqnIls,
     /// Interface Jacobians from the slaves' step-response sensitivities
-    /// (fmi2GetDirectionalDerivative): the linear interface problem solved once per step, a
-    /// Newton iteration where it is not linear; inputs are the extrapolation shifted by the
-    /// solution.
+    /// (fmi2GetDirectionalDerivative, chained over the stepping order under Gauss–Seidel): the
+    /// linear interface problem on the end values of the step solved after a first sweep that
+    /// is not within tolerance, corrected by secant pairs (quasi-Newton) where the
+    /// sensitivities are not exact or the slaves not linear; inputs interpolated (order p)
+    /// through the end values, as in the iterative schemes.
     Jacobian,
 }
 
@@ -289,12 +291,6 @@ fn check_slaves<S: CoSimSlave>(slaves: &[S], opts: &MasterOptions, ports: &[Port
         Some(_) => format!("{} coupling with adaptive steps", opts.coupling.name()),
         None => format!("{} coupling", opts.coupling.name()),
     };
-    if opts.coupling == super::Coupling::Jacobian && opts.algorithm == Algorithm::GaussSeidel {
-        return Err(Error::param(
-            "algorithm",
-            "jacobian coupling steps every component from the same point (Jacobi); gauss-seidel does not apply",
-        ));
-    }
     for (s, port) in slaves.iter().zip(ports) {
         if (opts.coupling.rolls_back() || opts.adaptive.is_some()) && !s.can_save_state() {
             return Err(Error::Fmi(format!(

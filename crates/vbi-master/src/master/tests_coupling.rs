@@ -209,11 +209,61 @@ fn the_jacobian_scheme_at_p_0_is_the_converged_implicit_step() {
     );
     let s = m.stats();
     // Two inputs of b and one of a, one directional derivative each, asked for once: the
-    // inverse of I - L J is reused over the steps of the same length (a correction that
-    // leaves a residual above the tolerance takes a third evaluation in a few steps).
+    // inverse of I - L J is reused over the steps of the same length (at this tolerance, near
+    // round-off, a correction that leaves a residual above it takes a third evaluation in a
+    // few steps; the GS test below, with one unknown less, needs none).
     assert_eq!(s.derivatives, 3, "{s:?}");
     assert_eq!(s.steps, 50, "{s:?}");
-    assert!(s.max_iterations <= 3 && s.iterations <= 110, "{s:?}");
+    assert!(s.max_iterations <= 3 && s.iterations <= 120, "{s:?}");
+}
+
+#[test]
+fn the_gauss_seidel_jacobian_scheme_converges_to_the_implicit_step() {
+    // Gauss–Seidel in either order: the unknowns are the cut connections' end values (b then a:
+    // x and v; a then b: f), the later component interpolates through the earlier one's new
+    // values, and the sensitivities are chained over the order. Converged, it is the iterative
+    // Gauss–Seidel fixed point, the direct solve of the same step equations.
+    let (h, t_end) = (0.02, 1.0);
+    for p in 0..=2 {
+        let reference = direct(p, h, t_end);
+        for order in [vec![0, 1], vec![1, 0]] {
+            let what = format!("order {order:?} p = {p}");
+            let o = opts(Coupling::Jacobian, Algorithm::GaussSeidel, p, order);
+            let mut m = master(&TwoMass::default(), h, t_end, o).unwrap();
+            m.run().unwrap();
+            let d = max_rel_diff(m.rows(), &reference);
+            assert!(d < 1e-10, "{what}: differs from the direct solve by {d:e}");
+            let s = m.stats();
+            if p == 0 {
+                // The held end value is a constant shift: the sensitivities are exact and a
+                // linear step takes one correction (the second evaluation) every step.
+                assert_eq!((s.iterations, s.max_iterations), (100, 2), "{what}: {s:?}");
+                assert_eq!(s.derivatives, 3, "{what}: asked once, reused: {s:?}");
+            } else {
+                // The end of an interpolated input: the secant pairs learn the difference.
+                assert!(s.mean_iterations() < 4.0, "{what}: {s:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_secant_pairs_make_one_correction_enough_on_a_linear_step_map() {
+    // p = 2, Gauss–Seidel b then a (two unknowns, x and v): the constant-shift sensitivities
+    // miss the interpolation's shape; once the pairs of the first steps span the interface, a
+    // linear step takes one correction (tolerance well above round-off).
+    let mut o = opts(Coupling::Jacobian, Algorithm::GaussSeidel, 2, vec![1, 0]);
+    o.iteration.rtol = 1e-9;
+    let mut m = master(&TwoMass::default(), 0.02, 2.0, o).unwrap();
+    for _ in 0..10 {
+        m.step().unwrap();
+    }
+    let before = m.stats();
+    m.run().unwrap();
+    let s = m.stats();
+    let (steps, iters) = (s.steps - before.steps, s.iterations - before.iterations);
+    assert!(iters <= 2 * steps, "{before:?} -> {s:?}");
+    assert_eq!(s.derivatives, before.derivatives, "{s:?}");
 }
 
 /// y = [x1, x2, v1, v2] of the two masses, as the monolithic reference.
@@ -345,13 +395,18 @@ fn a_configuration_that_cannot_converge_is_reported() {
     // A tolerance below round-off with one or two evaluations per step (more may reach the
     // fixed point exactly in floating point: a linear map can).
     for (rtol, max_iter) in [(1e-20, 1), (1e-20, 2)] {
-        for coupling in [Coupling::Iterative, Coupling::IqnIls, Coupling::Jacobian] {
-            let mut o = opts(coupling, Algorithm::Jacobi, 1, vec![]);
+        for (coupling, alg) in [
+            (Coupling::Iterative, Algorithm::Jacobi),
+            (Coupling::IqnIls, Algorithm::Jacobi),
+            (Coupling::Jacobian, Algorithm::Jacobi),
+            (Coupling::Jacobian, Algorithm::GaussSeidel),
+        ] {
+            let mut o = opts(coupling, alg, 1, vec![]);
             o.iteration.rtol = rtol;
             o.iteration.max_iter = max_iter;
             let mut m = master(&TwoMass::default(), 0.01, 1.0, o).unwrap();
             let e = m.run().unwrap_err().to_string();
-            let what = format!("{coupling:?} rtol {rtol} max-iter {max_iter}: {e}");
+            let what = format!("{coupling:?} {alg:?} rtol {rtol} max-iter {max_iter}: {e}");
             assert!(
                 e.contains("did not converge") && e.contains(&format!("in {max_iter} iteration")),
                 "{what}"
@@ -422,9 +477,6 @@ fn schemes_that_need_states_or_derivatives_refuse_slaves_without_them() {
         .unwrap()
         .to_string();
     assert!(e.contains("`a` provides no directional derivatives"), "{e}");
-    let o = opts(Coupling::Jacobian, Algorithm::GaussSeidel, 0, vec![]);
-    let e = build(o).err().unwrap().to_string();
-    assert!(e.contains("gauss-seidel does not apply"), "{e}");
     let mut o = opts(Coupling::Iterative, Algorithm::Jacobi, 0, vec![]);
     o.iteration.max_iter = 0;
     assert!(build(o).err().unwrap().to_string().contains("max-iter"));
