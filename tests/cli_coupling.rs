@@ -79,6 +79,56 @@ fn each_scheme_prints_its_summary_and_its_error_against_the_monolithic_solution(
     }
 }
 
+/// The count after `key` (`fmi2DoStep 3356`, `directional derivatives 6`), 0 when absent.
+fn count_after(text: &str, key: &str) -> f64 {
+    match text.contains(key) {
+        true => number_after(text, key),
+        false => 0.0,
+    }
+}
+
+/// The relative difference (%) of the peak on the line starting with `peak {what}`.
+fn peak_pct(text: &str, what: &str) -> f64 {
+    let line = (text.lines())
+        .find(|l| l.trim_start().starts_with(&format!("peak {what}")))
+        .unwrap_or_else(|| panic!("no `peak {what}` in {text}"));
+    number_after(line, "monolithic (")
+}
+
+#[test]
+fn the_jacobian_scheme_on_the_wheel_costs_at_most_twice_the_explicit_step() {
+    // Issue 14's target at H = 2 ms, 160 km/h: within 0.5 % of the monolithic peaks of w_mid
+    // and F, and fmi2DoStep + directional-derivative calls at most twice the explicit run's.
+    // Gauss–Seidel is the default and the cheaper; Jacobi is accepted too.
+    let run = |extra: &[&str]| {
+        let base = ["cosim", "--vehicle", "wheel", "--macro-step", "0.002"];
+        ok(&vbi(&[&base[..], extra].concat()))
+    };
+    let explicit = count_after(&run(&[]), "fmi2DoStep");
+    let mut evaluations = Vec::new();
+    for (extra, alg) in [
+        (&[][..], "gauss-seidel"),
+        (&["--algorithm", "gauss-seidel"][..], "gauss-seidel"),
+        (&["--algorithm", "jacobi"][..], "jacobi"),
+    ] {
+        let out = run(&[&["--coupling", "jacobian"][..], extra].concat());
+        let what = format!("{extra:?}: {out}");
+        assert!(out.contains(&format!(", {alg}, H = ")), "{what}");
+        assert!(peak_pct(&out, "w_mid").abs() < 0.5, "{what}");
+        assert!(peak_pct(&out, "contact force").abs() < 0.5, "{what}");
+        let cost = count_after(&out, "fmi2DoStep") + count_after(&out, "directional derivatives");
+        evaluations.push(number_after(&out, "iterations per step: mean"));
+        if alg == "gauss-seidel" {
+            assert!(
+                cost <= 2.0 * explicit,
+                "cost {cost} vs explicit {explicit}: {what}"
+            );
+        }
+    }
+    assert_eq!(evaluations[0], evaluations[1]);
+    assert!(evaluations[0] < evaluations[2], "{evaluations:?}");
+}
+
 #[test]
 fn the_adaptive_step_reaches_its_tolerance() {
     let out = ok(&vbi(&[
@@ -128,6 +178,17 @@ fn a_coupling_that_cannot_converge_is_an_error_not_a_result() {
         "1",
     ]);
     fails_with_one_line(&out, "did not converge");
+    // The Jacobian scheme (Gauss–Seidel, its default) with at most 2 evaluations.
+    let out = vbi(&[
+        "cosim",
+        "--coupling",
+        "jacobian",
+        "--tol",
+        "1e-17",
+        "--max-iter",
+        "2",
+    ]);
+    fails_with_one_line(&out, "jacobian coupling did not converge in 2 iteration");
 }
 
 #[test]

@@ -184,9 +184,11 @@ pub struct CosimArgs {
     pub system: SystemArgs,
     #[command(flatten)]
     pub bridge: BridgeArgs,
-    /// Coupling algorithm.
-    #[arg(long, value_enum, default_value_t = AlgorithmArg::Jacobi)]
-    pub algorithm: AlgorithmArg,
+    /// Coupling algorithm [default: gauss-seidel for --coupling jacobian (sensitivities chained
+    /// over the order, unknowns only the connections back to the FMUs stepped first: on the
+    /// wheel 1.25 evaluations per step against 2.1 with jacobi), jacobi otherwise]
+    #[arg(long, value_enum)]
+    pub algorithm: Option<AlgorithmArg>,
     /// Macro (communication) step H in s.
     #[arg(
         long,
@@ -245,7 +247,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
         check_plot_columns(&setup.spec)?;
     }
     let mut opts = MasterOptions {
-        algorithm: a.algorithm.into(),
+        algorithm: a.algorithm.unwrap_or(a.coupling.default_algorithm()).into(),
         extrapolation: a
             .extrapolation
             .map_or(a.coupling.default_order(), usize::from),

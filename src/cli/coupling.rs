@@ -4,7 +4,7 @@
 
 use clap::{Args, ValueEnum};
 
-use super::cosim::pct;
+use super::cosim::{pct, AlgorithmArg};
 use crate::cosim::{interface_of, Comparison, CosimResult};
 use crate::error::{Error, Result};
 use crate::master::system::SystemSpec;
@@ -23,7 +23,8 @@ pub enum CouplingArg {
     /// Interface quasi-Newton with a least-squares Jacobian (IQN-ILS), reusing past steps.
     IqnIls,
     /// Interface Jacobians from the FMUs' step-response sensitivities
-    /// (fmi2GetDirectionalDerivative): one linear solve per step, Newton where not linear.
+    /// (fmi2GetDirectionalDerivative, chained over the order with gauss-seidel, its default):
+    /// one linear solve per step, secant-corrected, quasi-Newton where not linear.
     Jacobian,
 }
 
@@ -99,6 +100,16 @@ impl CouplingArgs {
         match self.coupling {
             CouplingArg::Explicit => 0,
             _ => 2,
+        }
+    }
+
+    /// The algorithm when --algorithm is not given: Gauss–Seidel for the Jacobian scheme (one
+    /// correction with the chained sensitivities and the secant pairs, after a first sweep that
+    /// off the span is already within tolerance), Jacobi for the others.
+    pub fn default_algorithm(&self) -> AlgorithmArg {
+        match self.coupling {
+            CouplingArg::Jacobian => AlgorithmArg::GaussSeidel,
+            _ => AlgorithmArg::Jacobi,
         }
     }
 

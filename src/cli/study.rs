@@ -173,8 +173,7 @@ fn macro_steps(a: &StepSizeArgs) -> Result<Vec<f64>> {
 }
 
 /// Every scheme of the study: each coupling × algorithm × extrapolation, fixed and at each
-/// `--adaptive-tols` (the Jacobian scheme with Jacobi only: it steps every component from the
-/// same point).
+/// `--adaptive-tols`.
 fn schemes(a: &StepSizeArgs) -> Result<Vec<Scheme>> {
     for (f, t) in std::iter::once(("--tol", a.tol))
         .chain(a.adaptive_tols.iter().map(|&t| ("--adaptive-tols", t)))
@@ -187,10 +186,6 @@ fn schemes(a: &StepSizeArgs) -> Result<Vec<Scheme>> {
     for adaptive in std::iter::once(None).chain(a.adaptive_tols.iter().map(|&t| Some(t))) {
         for &c in &a.couplings {
             for &al in &a.algorithms {
-                // The Jacobian scheme steps every component from the same point (Jacobi).
-                if c == CouplingArg::Jacobian && al == AlgorithmArg::GaussSeidel {
-                    continue;
-                }
                 for &p in &a.extrapolations {
                     schemes.push(Scheme {
                         coupling: c.into(),
