@@ -20,6 +20,8 @@ use nalgebra::{DMatrix, SMatrix, SVector};
 
 use super::railcar::{CarMatrix, RailCarParams, N_DOF, N_WHEELS, WHEEL_DOF};
 use super::sdof::bounded_substeps;
+use super::switching::regula_falsi;
+use std::convert::Infallible;
 use vbi_core::{Error, Result};
 
 /// States of one car (positions and velocities).
@@ -393,38 +395,17 @@ impl RailCarStepper {
         let gap = |x: &CarState, t: f64| self.gaps(x, &at(w, t))[k];
         // f > 0 where the mode still holds (a gap that must stay positive, or negative).
         let sign = if mode[k] { 1.0 } else { -1.0 };
-        let (mut a, mut b) = (ta, tb);
-        let (mut fa, mut xb) = (sign * gap(xa, ta), state(tb));
-        let mut fb = sign * gap(&xb, tb);
+        let fa = sign * gap(xa, ta);
         if fa <= 0.0 {
             return (ta, *xa);
         }
-        let mut side = 0;
-        for _ in 0..100 {
-            if b - a <= 1e-12 + 4.0 * f64::EPSILON * b.abs() {
-                break;
-            }
-            let mut c = (a * fb - b * fa) / (fb - fa);
-            if !(c > a && c < b) {
-                c = 0.5 * (a + b);
-            }
+        let xb = state(tb);
+        let fb = sign * gap(&xb, tb);
+        let eval = |c: f64| -> Result<(f64, CarState), Infallible> {
             let xc = state(c);
-            let fc = sign * gap(&xc, c);
-            if fc <= 0.0 {
-                (b, fb, xb) = (c, fc, xc);
-                if side == -1 {
-                    fa *= 0.5;
-                }
-                side = -1;
-            } else {
-                (a, fa) = (c, fc);
-                if side == 1 {
-                    fb *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        (b, xb)
+            Ok((sign * gap(&xc, c), xc))
+        };
+        regula_falsi((ta, fa), (tb, fb, xb), eval).unwrap_or_else(|e| match e {})
     }
 
     /// The state and its first three time derivatives now, under rails at `w` (the mode the

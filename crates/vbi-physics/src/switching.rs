@@ -261,11 +261,26 @@ fn illinois<P: Switched>(
         p.gaps(t, y, &mut gaps);
         sign * gaps[k]
     };
-    let (mut a, mut fa) = (good.t, f(p, good.t, &good.y));
-    let (mut b, mut fb, mut yb) = (bad.t, f(p, bad.t, &bad.y), bad.y.clone());
+    let fa = f(p, good.t, &good.y);
     if fa <= 0.0 {
-        return Ok((a, good.y.clone()));
+        return Ok((good.t, good.y.clone()));
     }
+    let fb = f(p, bad.t, &bad.y);
+    let eval = |c: f64| -> Result<(f64, Vec<f64>)> {
+        let yc = integrate_to(p, good, c, advance)?;
+        Ok((f(p, c, &yc), yc))
+    };
+    regula_falsi((good.t, fa), (bad.t, fb, bad.y.clone()), eval)
+}
+
+/// The Illinois method (regula falsi, halving the value kept twice in a row) for the first time
+/// in (a, b] where f ≤ 0, given f(a) > 0 ≥ f(b) and b's state; `eval(t)` gives f and the state
+/// at t. Returns the time found (on the far side, within 1e-12 of the crossing) and its state.
+pub(crate) fn regula_falsi<S, E>(
+    (mut a, mut fa): (f64, f64),
+    (mut b, mut fb, mut sb): (f64, f64, S),
+    mut eval: impl FnMut(f64) -> std::result::Result<(f64, S), E>,
+) -> std::result::Result<(f64, S), E> {
     let mut side = 0;
     for _ in 0..100 {
         if b - a <= 1e-12 + 4.0 * f64::EPSILON * b.abs() {
@@ -275,10 +290,9 @@ fn illinois<P: Switched>(
         if !(c > a && c < b) {
             c = 0.5 * (a + b);
         }
-        let yc = integrate_to(p, good, c, advance)?;
-        let fc = f(p, c, &yc);
+        let (fc, sc) = eval(c)?;
         if fc <= 0.0 {
-            (b, fb, yb) = (c, fc, yc);
+            (b, fb, sb) = (c, fc, sc);
             if side == -1 {
                 fa *= 0.5;
             }
@@ -291,7 +305,7 @@ fn illinois<P: Switched>(
             side = 1;
         }
     }
-    Ok((b, yb))
+    Ok((b, sb))
 }
 
 /// Intervals shorter than this (relative to 1 + |t|) are taken by one midpoint step instead of
