@@ -142,16 +142,7 @@ pub fn run_cmd(a: SweepArgs) -> Result<()> {
             "a shard has no figure: plot the --merge of the shards",
         ));
     }
-    let out = a
-        .out
-        .as_ref()
-        .map(|p| output::create(p, "--out").map(|f| (p, f)))
-        .transpose()?;
-    let fig = a
-        .plot
-        .as_ref()
-        .map(|p| output::create(p, "--plot").map(|_| p))
-        .transpose()?;
+    let (out, fig) = outputs(&a)?;
     if fig.is_some() {
         plot::check(plan.bridges.len())?;
     }
@@ -205,6 +196,24 @@ fn finish(
     Ok(())
 }
 
+/// The files of `--out` (CSV) and `--plot` (figure), created up front so that a bad path fails
+/// before the sweep runs.
+type Outputs<'a> = (Option<(&'a PathBuf, std::fs::File)>, Option<&'a PathBuf>);
+
+fn outputs(a: &SweepArgs) -> Result<Outputs<'_>> {
+    let out = a
+        .out
+        .as_ref()
+        .map(|p| output::create(p, "--out").map(|f| (p, f)))
+        .transpose()?;
+    let fig = a
+        .plot
+        .as_ref()
+        .map(|p| output::create(p, "--plot").map(|_| p))
+        .transpose()?;
+    Ok((out, fig))
+}
+
 fn merge_cmd(a: SweepArgs) -> Result<()> {
     let plan_flags = [
         ("--train", !a.train.is_empty()),
@@ -222,16 +231,7 @@ fn merge_cmd(a: SweepArgs) -> Result<()> {
             "--merge takes the plan from the shards; drop it",
         ));
     }
-    let out = a
-        .out
-        .as_ref()
-        .map(|p| output::create(p, "--out").map(|f| (p, f)))
-        .transpose()?;
-    let fig = a
-        .plot
-        .as_ref()
-        .map(|p| output::create(p, "--plot").map(|_| p))
-        .transpose()?;
+    let (out, fig) = outputs(&a)?;
     let o = output::merge(&a.merge)?;
     finish(&o, out, fig)
 }
@@ -273,61 +273,8 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
         .ok_or_else(|| Error::param("--speeds", "is required (e.g. --speeds 140:420:2.5, km/h)"))?;
     let speeds_kmh = input::parse_speeds(speeds)?;
     let (trains, railcar) = trains(a, model)?;
-    let rule = match (&a.modes, a.max_frequency) {
-        (Some(_), Some(_)) => {
-            return Err(Error::param(
-                "--max-frequency",
-                "give --modes or --max-frequency, not both",
-            ))
-        }
-        (Some(n), None) => ModeRule::Count(n.trim().parse().map_err(|_| {
-            Error::param(
-                "--modes",
-                format!("must be a whole number of modes >= 1, got `{n}`"),
-            )
-        })?),
-        (None, Some(f)) => ModeRule::MaxFrequency(f),
-        (None, None) => ModeRule::Default,
-    };
-    let sources = [
-        a.scenario.is_some(),
-        a.bridge_file.is_some(),
-        a.bridges.is_some(),
-    ];
-    if sources.iter().filter(|s| **s).count() > 1 {
-        return Err(Error::param(
-            "--bridges",
-            "give one of --scenario, --bridge-file, --bridges",
-        ));
-    }
-    let raw = if let Some(p) = &a.bridges {
-        input::load_bridges(p)?
-    } else if let Some(p) = &a.bridge_file {
-        vec![input::load_bridge_file(p)?]
-    } else {
-        vec![input::scenario_bridge(a.scenario.as_deref())?]
-    };
-    let bridges = raw
-        .into_iter()
-        .map(|(n, p, s)| input::with_modes(n, p, s, rule, a.monitor.as_deref()))
-        .collect::<Result<Vec<_>>>()?;
-    let (a_limit, limit_from) = match (a.deck, a.a_limit) {
-        (Some(_), Some(_)) => {
-            return Err(Error::param(
-                "--a-limit",
-                "give --deck or --a-limit, not both",
-            ))
-        }
-        (None, Some(x)) => (x, "--a-limit".to_string()),
-        (Some(DeckArg::Slab), None) => (
-            Deck::Slab.acceleration_limit(),
-            "slab track, EN 1990 A2.4.4.2.1".into(),
-        ),
-        _ => (
-            Deck::Ballasted.acceleration_limit(),
-            "ballasted track, EN 1990 A2.4.4.2.1".into(),
-        ),
-    };
+    let bridges = bridges(a)?;
+    let (a_limit, limit_from) = acceleration_limit(a)?;
     if !(a.free_vibration.is_finite() && (0.0..=60.0).contains(&a.free_vibration)) {
         return Err(Error::param(
             "--free-vibration",
@@ -353,6 +300,73 @@ pub fn plan(a: &SweepArgs) -> Result<SweepPlan> {
     };
     plan.validate()?;
     Ok(plan)
+}
+
+/// `--modes` / `--max-frequency`: how many modes each bridge keeps.
+fn mode_rule(a: &SweepArgs) -> Result<ModeRule> {
+    Ok(match (&a.modes, a.max_frequency) {
+        (Some(_), Some(_)) => {
+            return Err(Error::param(
+                "--max-frequency",
+                "give --modes or --max-frequency, not both",
+            ))
+        }
+        (Some(n), None) => ModeRule::Count(n.trim().parse().map_err(|_| {
+            Error::param(
+                "--modes",
+                format!("must be a whole number of modes >= 1, got `{n}`"),
+            )
+        })?),
+        (None, Some(f)) => ModeRule::MaxFrequency(f),
+        (None, None) => ModeRule::Default,
+    })
+}
+
+/// The bridges of `--bridges`, `--bridge-file` or `--scenario` (one of them), with their modes.
+fn bridges(a: &SweepArgs) -> Result<Vec<BridgeCase>> {
+    let rule = mode_rule(a)?;
+    let sources = [
+        a.scenario.is_some(),
+        a.bridge_file.is_some(),
+        a.bridges.is_some(),
+    ];
+    if sources.iter().filter(|s| **s).count() > 1 {
+        return Err(Error::param(
+            "--bridges",
+            "give one of --scenario, --bridge-file, --bridges",
+        ));
+    }
+    let raw = if let Some(p) = &a.bridges {
+        input::load_bridges(p)?
+    } else if let Some(p) = &a.bridge_file {
+        vec![input::load_bridge_file(p)?]
+    } else {
+        vec![input::scenario_bridge(a.scenario.as_deref())?]
+    };
+    raw.into_iter()
+        .map(|(n, p, s)| input::with_modes(n, p, s, rule, a.monitor.as_deref()))
+        .collect()
+}
+
+/// The deck acceleration limit (`--a-limit` or `--deck`) and where it comes from.
+fn acceleration_limit(a: &SweepArgs) -> Result<(f64, String)> {
+    Ok(match (a.deck, a.a_limit) {
+        (Some(_), Some(_)) => {
+            return Err(Error::param(
+                "--a-limit",
+                "give --deck or --a-limit, not both",
+            ))
+        }
+        (None, Some(x)) => (x, "--a-limit".to_string()),
+        (Some(DeckArg::Slab), None) => (
+            Deck::Slab.acceleration_limit(),
+            "slab track, EN 1990 A2.4.4.2.1".into(),
+        ),
+        _ => (
+            Deck::Ballasted.acceleration_limit(),
+            "ballasted track, EN 1990 A2.4.4.2.1".into(),
+        ),
+    })
 }
 
 /// The trains of the plan: `--train` for the axle models, `--cars` for RailCars (and the cars).
