@@ -337,25 +337,7 @@ pub fn train_system(
         ));
         events.extend(motion.span_events(sc.bridge.length));
     }
-    let mut rec = vec![record("w_mid", "bridge.midspan.w")];
-    if vehicles.is_some() {
-        rec.push(record("u", "axle1.u"));
-    }
-    rec.extend([
-        record("F", "axle1.contact.F"),
-        record("w_contact", &format!("{}.w", port(0))),
-        record("x", "axle1.contact.x"),
-        record("a_mid", "bridge.midspan.a"),
-    ]);
-    if vehicles.is_some() {
-        if sc.vehicle.has_wheel() {
-            rec.push(record("z", "axle1.z"));
-        }
-        for j in 1..k {
-            let var = format!("{}.contact.F", axle_name(j));
-            rec.push(record(&format!("F{}", j + 1), &var));
-        }
-    }
+    let rec = train_records(sc, k, &port(0), vehicles.is_some());
     let mut order: Vec<String> = (0..k).map(axle_name).collect();
     order.push("bridge".into());
     Ok(SystemSpec {
@@ -366,4 +348,29 @@ pub fn train_system(
         restart_times: restart_times(events),
         sweeps: None,
     })
+}
+
+/// The recorded columns of a train system: w_mid, a_mid and the first axle's columns as for one
+/// vehicle (its body u and wheel z where it has them), and each further vehicle axle's force F2 … FK.
+fn train_records(sc: &Scenario, k: usize, port0: &str, vehicles: bool) -> Vec<RecordSpec> {
+    let mut rec = vec![record("w_mid", "bridge.midspan.w")];
+    if vehicles {
+        rec.push(record("u", "axle1.u"));
+    }
+    rec.extend([
+        record("F", "axle1.contact.F"),
+        record("w_contact", &format!("{port0}.w")),
+        record("x", "axle1.contact.x"),
+        record("a_mid", "bridge.midspan.a"),
+    ]);
+    if vehicles {
+        if sc.vehicle.has_wheel() {
+            rec.push(record("z", "axle1.z"));
+        }
+        for j in 1..k {
+            let var = format!("{}.contact.F", axle_name(j));
+            rec.push(record(&format!("F{}", j + 1), &var));
+        }
+    }
+    rec
 }
