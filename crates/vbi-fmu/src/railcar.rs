@@ -652,29 +652,3 @@ mod tests {
         assert!(m.check_real(VR_G, 0.0).is_err());
     }
 }
-#[cfg(test)]
-mod timing_probe {
-    use super::*;
-    use crate::model::Model;
-    #[test]
-    #[ignore]
-    fn probe() {
-        for h in [0.001, 0.0005, 0.002] {
-            let mut m = RailCarFmu::new();
-            let t0 = std::time::Instant::now();
-            for i in 0..3000 {
-                let w = 1e-5 * (i as f64 * 0.01).sin();
-                for k in 1..=4 {
-                    m.set_real(contact_vrs(k).0[0], w).unwrap();
-                }
-                m.do_step(h).unwrap();
-                let _ = m.get_real(VR_A_C).unwrap();
-            }
-            eprintln!(
-                "h {h}: {:?} per step, built {}",
-                t0.elapsed() / 3000,
-                m.glue().stepper().propagators_built()
-            );
-        }
-    }
-}

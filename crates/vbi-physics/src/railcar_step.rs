@@ -540,6 +540,36 @@ mod tests {
     }
 
     #[test]
+    fn propagators_are_cached_per_step_length_and_contact_mode() {
+        // A master's run alternates a few step lengths (its grid's last bits, the pieces cut at
+        // restart times); each (sub-step length, mode) pair is built once and then reused.
+        let p = RailCarParams::default();
+        let mut s = RailCarStepper::new(&p, 9.81).unwrap();
+        let hs = [0.001, 0.0005, 0.002];
+        let mut first_round = 0;
+        for i in 0..900 {
+            let w = 1e-5 * (i as f64 * 0.01).sin();
+            s.advance(hs[i % 3], &[[w, 0.0, 0.0]; N_WHEELS]).unwrap();
+            if i == 2 {
+                first_round = s.propagators_built();
+            }
+        }
+        assert!(s.events().is_empty(), "the car stays on the rails");
+        assert!(first_round >= 1);
+        assert_eq!(
+            s.propagators_built(),
+            first_round,
+            "no miss after the first round"
+        );
+        let before = s.propagators_built();
+        s.advance(0.00075, &[[0.0; 3]; N_WHEELS]).unwrap();
+        assert!(
+            s.propagators_built() > before,
+            "a new step length is a miss"
+        );
+    }
+
+    #[test]
     fn lift_off_is_located_and_energy_is_conserved_through_it() {
         // The undamped car on rigid track thrown upward at 2 m/s: the wheelsets leave the rail,
         // fly and land again. The energy of DESIGN's equilibrium coordinates (contact potential
