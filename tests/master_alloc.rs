@@ -135,6 +135,11 @@ fn iterating_rolling_back_and_adapting_do_not_allocate() {
             Relaxation::Aitken(0.5),
         ),
         (
+            Coupling::Jacobian,
+            Algorithm::GaussSeidel,
+            Relaxation::Aitken(0.5),
+        ),
+        (
             Coupling::Explicit,
             Algorithm::Jacobi,
             Relaxation::Aitken(0.5),
@@ -166,8 +171,10 @@ fn iterating_rolling_back_and_adapting_do_not_allocate() {
                 let (steps, allocs, m) = run_counting(opts, h);
                 let s = m.stats();
                 let iterated = coupling != Coupling::Explicit;
+                // 1 s in steps of 0.01 s, or adaptive, at least as many as its longest step needs.
+                let foreseen = if adaptive { 1.0 / s.h_max } else { 100.0 };
                 assert!(
-                    steps >= 50 && (s.iterations > s.steps || !iterated),
+                    steps as f64 >= foreseen - 1.0 && (s.iterations > s.steps || !iterated),
                     "{what}: {s:?}"
                 );
                 if adaptive {

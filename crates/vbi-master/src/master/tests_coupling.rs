@@ -499,39 +499,41 @@ fn build(o: MasterOptions) -> Result<Master<MockSlave>> {
 #[test]
 fn the_newton_iteration_follows_a_contact_that_opens() {
     // A unilateral coupling with a small preload: the forcing lifts b off a for part of each
-    // period. Jacobian (Newton) and IQN-ILS converge to the same implicit solution at p = 0.
+    // period. Jacobian (Newton, its sensitivities switching with the contact) and IQN-ILS
+    // converge to the same implicit solution at p = 0, under Jacobi and Gauss–Seidel in either
+    // order.
     let p = TwoMass {
         unilateral: true,
         preload: 2.0,
         f0: 30.0,
         ..Default::default()
     };
-    let mut rows = Vec::new();
-    for coupling in [Coupling::IqnIls, Coupling::Jacobian] {
-        let mut m = master(&p, 0.01, 2.0, opts(coupling, Algorithm::Jacobi, 0, vec![])).unwrap();
-        m.run().unwrap();
-        let f: Vec<f64> = m.rows().chunks(3).map(|r| r[2]).collect();
+    for (alg, order) in [
+        (Algorithm::Jacobi, vec![]),
+        (Algorithm::GaussSeidel, vec![0, 1]),
+        (Algorithm::GaussSeidel, vec![1, 0]),
+    ] {
+        let mut rows = Vec::new();
+        for coupling in [Coupling::IqnIls, Coupling::Jacobian] {
+            let what = format!("{coupling:?} {alg:?} {order:?}");
+            let o = opts(coupling, alg, 0, order.clone());
+            let mut m = master(&p, 0.01, 2.0, o).unwrap();
+            m.run().unwrap();
+            let f: Vec<f64> = m.rows().chunks(3).map(|r| r[2]).collect();
+            let open = f.iter().filter(|&&v| v == 0.0).count();
+            assert!(open > 10, "{what}: the contact never opened");
+            rows.push(m.rows().to_vec());
+            assert!(m.stats().max_iterations > 2, "{what}: {:?}", m.stats());
+        }
+        let peak = rows[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let d = (rows[0].iter().zip(&rows[1]))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(
-            f.iter().filter(|&&v| v == 0.0).count() > 10,
-            "the contact never opened"
-        );
-        rows.push(m.rows().to_vec());
-        assert!(
-            m.stats().max_iterations > 2,
-            "{coupling:?}: {:?}",
-            m.stats()
+            d < 1e-9 * peak,
+            "{alg:?} {order:?}: IQN-ILS and Newton differ by {d:e} (peak {peak})"
         );
     }
-    let peak = rows[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let d = rows[0]
-        .iter()
-        .zip(&rows[1])
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    assert!(
-        d < 1e-9 * peak,
-        "IQN-ILS and Newton differ by {d:e} (peak {peak})"
-    );
 }
 
 #[test]
