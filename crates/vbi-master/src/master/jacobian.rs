@@ -31,10 +31,12 @@
 //! the secant pairs (δ, Δr) of the last corrections ([`super::secant`]: a multi-secant update
 //! with the sensitivities as its prior), which learn what the constant-shift sensitivities miss:
 //! on the wheel's linear contact, after a few steps, one correction lands within tolerance. The
-//! sensitivities are asked for again (and the pairs forgotten) when a correction made the
-//! residual grow (a contact that switched) or the step length changed. Where a slave is not
-//! linear (a contact that opens) the same quasi-Newton iteration reduces the residual that
-//! remains. A step across a restart time is explicit (the step loop's rule), so the unknowns
+//! sensitivities are asked for again (and the pairs of earlier steps forgotten) when the step
+//! length changed, when a correction made the residual grow (a contact that switched) or when
+//! a secant-corrected one did not halve it. Where a slave is not linear (a contact that opens)
+//! the same quasi-Newton iteration reduces the residual that remains: the pairs of the step
+//! itself are kept across a refresh, since the newest sensitivities see one side of the switch
+//! only (a wheel in the air responds to nothing) and Newton on them alone can drift away. A step across a restart time is explicit (the step loop's rule), so the unknowns
 //! are always end values.
 //!
 //! Sensitivities are asked for one input at a time (one fmi2GetDirectionalDerivative call each),
@@ -54,6 +56,10 @@ use vbi_core::{Error, Result};
 /// unknown's weight (its scale), everywhere is left out: near round-off it would teach the noise.
 const PAIR_MIN: f64 = 10.0;
 const PAIR_MIN_REL: f64 = 1e-9;
+
+/// A correction by the secant-corrected inverse that leaves more than this fraction of the
+/// residual asks for the sensitivities again.
+const STALL: f64 = 0.5;
 
 #[derive(Clone, Debug)]
 pub(super) struct InterfaceJacobian {
@@ -256,7 +262,7 @@ impl InterfaceJacobian {
     /// The last correction changed the residual from `r_prev` to `r`: a secant pair, kept
     /// when the change stands out of round-off somewhere (at least [`PAIR_MIN`] tolerances and
     /// [`PAIR_MIN_REL`] of the unknown's weight).
-    fn learn(&mut self) {
+    fn learn(&mut self) -> bool {
         let mut informative = false;
         for i in 0..self.n {
             self.y[i] = self.r_prev[i] - self.r[i];
@@ -266,6 +272,7 @@ impl InterfaceJacobian {
         if informative {
             self.secant.push(&self.y, &self.delta);
         }
+        informative
     }
 }
 
@@ -340,14 +347,18 @@ impl<S: CoSimSlave> Master<S> {
         self.source = Source::Guess;
         self.advance_reading(iv)?;
         let mut a = self.interface_residual(jac, iv, 1);
-        // The inverse of the last step, corrected by Broyden's updates, while the step length
+        // The inverse of the last step, corrected by the secant pairs, while the step length
         // stays: the sensitivities move little from step to step.
         let mut refresh = !jac.reusable(h);
+        let mut fresh_pairs = 0;
         while !a.converged && a.iters < max_iter {
             if refresh {
                 self.stats.derivatives += jac.evaluate(&mut self.slaves, &self.topo)?;
                 jac.factor(&self.topo, iv.t)?;
-                jac.secant.clear();
+                // The pairs of this step are of the map where it now is (across a switch of
+                // the contact the new sensitivities see one side only); older ones go.
+                jac.secant.keep_newest(fresh_pairs);
+                fresh_pairs = 0;
                 jac.valid = Some(h);
             }
             jac.solve_into_delta();
@@ -359,10 +370,12 @@ impl<S: CoSimSlave> Master<S> {
             let ratio = a.residual / a.tolerance;
             a = self.interface_residual(jac, iv, a.iters + 1);
             // Refresh the sensitivities when the last correction made things worse (a contact
-            // that switched, or secant pairs of another regime); else learn from it.
-            refresh = a.residual / a.tolerance > ratio;
-            if !refresh {
-                jac.learn();
+            // that switched) or, corrected by secant pairs, did not halve the residual (pairs
+            // of another regime, or nearly dependent ones); else learn from it.
+            let now = a.residual / a.tolerance;
+            refresh = now > ratio || (now > STALL * ratio && !jac.secant.is_empty());
+            if jac.learn() {
+                fresh_pairs += 1;
             }
         }
         if !a.converged {

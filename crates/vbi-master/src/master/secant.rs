@@ -56,9 +56,14 @@ impl Secant {
         }
     }
 
-    /// Forgets every pair (a new prior).
-    pub fn clear(&mut self) {
-        self.m = 0;
+    /// True when no pair is kept (the prior acts alone).
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
+    }
+
+    /// Forgets every pair but the newest `keep` (a new prior).
+    pub fn keep_newest(&mut self, keep: usize) {
+        self.m = self.m.min(keep);
     }
 
     /// Adds the pair (Δr, δ) as the newest (the oldest leaves when full). A pair with a zero or
@@ -178,7 +183,7 @@ mod tests {
         }
         // A parallel pair is filtered; with none left the prior acts alone.
         s.push(&dr, &[0.3, 0.0, -1.0]);
-        s.clear();
+        s.keep_newest(0);
         s.correct(&prior, &wt, &r, &mut delta);
         assert_eq!(delta, r);
     }

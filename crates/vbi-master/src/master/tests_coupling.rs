@@ -500,23 +500,24 @@ fn build(o: MasterOptions) -> Result<Master<MockSlave>> {
 fn the_newton_iteration_follows_a_contact_that_opens() {
     // A unilateral coupling with a small preload: the forcing lifts b off a for part of each
     // period. Jacobian (Newton, its sensitivities switching with the contact) and IQN-ILS
-    // converge to the same implicit solution at p = 0, under Jacobi and Gauss–Seidel in either
-    // order.
+    // converge to the same implicit solution at p = 0 and 2, under Jacobi and Gauss–Seidel in
+    // either order.
     let p = TwoMass {
         unilateral: true,
         preload: 2.0,
         f0: 30.0,
         ..Default::default()
     };
-    for (alg, order) in [
+    let cases = [
         (Algorithm::Jacobi, vec![]),
         (Algorithm::GaussSeidel, vec![0, 1]),
         (Algorithm::GaussSeidel, vec![1, 0]),
-    ] {
+    ];
+    for ((alg, order), ord) in cases.into_iter().flat_map(|c| [(c.clone(), 0), (c, 2)]) {
         let mut rows = Vec::new();
         for coupling in [Coupling::IqnIls, Coupling::Jacobian] {
-            let what = format!("{coupling:?} {alg:?} {order:?}");
-            let o = opts(coupling, alg, 0, order.clone());
+            let what = format!("{coupling:?} {alg:?} {order:?} p = {ord}");
+            let o = opts(coupling, alg, ord, order.clone());
             let mut m = master(&p, 0.01, 2.0, o).unwrap();
             m.run().unwrap();
             let f: Vec<f64> = m.rows().chunks(3).map(|r| r[2]).collect();
@@ -531,7 +532,7 @@ fn the_newton_iteration_follows_a_contact_that_opens() {
             .fold(0.0, f64::max);
         assert!(
             d < 1e-9 * peak,
-            "{alg:?} {order:?}: IQN-ILS and Newton differ by {d:e} (peak {peak})"
+            "{alg:?} {order:?} p = {ord}: IQN-ILS and Newton differ by {d:e} (peak {peak})"
         );
     }
 }
