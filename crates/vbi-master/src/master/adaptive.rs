@@ -4,8 +4,18 @@
 //! A macro step saves every slave's state and the plan's values, then *attempts* the step
 //! (explicit: one advance; iterative: iterations; Jacobian: predictor and Newton). On the fixed
 //! grid an attempt that has not converged is an error. Adaptive: the attempt's local error
-//! estimate ε (the largest input defect over the step relative to its connection's tolerance,
-//! see [`super::history::History::defect`]) decides; ε ≤ 1 accepts the step and the PI controller
+//! estimate ε (the largest defect of the step relative to its connection's tolerance) decides.
+//! An explicit step's defect is that of its inputs at the step's ends
+//! ([`super::history::History::defect`]). A converged step's is Milne's predictor–corrector
+//! difference: the order-p extrapolation to t + H (the explicit step's predictor) against the
+//! converged end value, for the connections whose source steps after their destination in the
+//! order (the others a Gauss–Seidel pass interpolates through the new value, predicting
+//! nothing), so that the Jacobi and Gauss–Seidel forms of the same converged step get the same
+//! estimate. It is of the order of the interpolation error of the converged step, about 16
+//! times that error in the middle of the step for p = 2 (the interpolation's own defect,
+//! measured before, made the wheel's steps 3.6 ms and its true error 9× the tolerance, and
+//! kept the steps small where a vehicle's force rings on a component that no longer takes
+//! it). ε ≤ 1 accepts the step and the PI controller
 //! (Gustafsson; Hairer & Wanner II, IV.2) sets the next one, H · 0.8 ε^(−0.7/k) ε_prev^(0.4/k)
 //! within [H/5, 2H] (no growth right after a rejection), k = p + 1 the order of the estimate;
 //! ε > 1, or no convergence, rejects it: the slaves are restored and the step is retried with
@@ -234,6 +244,20 @@ impl<S: CoSimSlave> Master<S> {
             Coupling::Jacobian => self.jacobian_step(iv),
             _ => self.iterate(iv),
         }
+    }
+
+    /// The local error estimate of connection `ci` for the converged step `iv` that ended on
+    /// `yn` (Milne's device, see the module docs): how far the order-p extrapolation from the
+    /// accepted points, the predictor of an explicit step, lies from the converged end value;
+    /// 0 for a connection into a component that steps after its source in the order (a
+    /// Gauss–Seidel pass interpolates it through the new value: nothing is predicted).
+    pub(super) fn converged_defect(&self, ci: usize, iv: &Interval, yn: f64) -> f64 {
+        let c = &self.topo.conns[ci];
+        let at = |k: usize| self.topo.order.iter().position(|&o| o == k);
+        if at(c.src) < at(c.dst) {
+            return 0.0;
+        }
+        (self.history.extrapolation(ci).value(iv.tn - iv.t) - yn).abs()
     }
 
     /// NEPCE: each bond's effort offset for the step `iv`.

@@ -450,14 +450,17 @@ impl<S: CoSimSlave> Master<S> {
         sent(&self.inputs, &self.topo, &self.history, ci)
     }
 
-    /// The local error estimate of connection `ci` for the step `iv` just taken (see
-    /// [`History::defect`]; an explicit step is measured at its ends only).
+    /// The local error estimate of connection `ci` for the step `iv` just taken (explicit: see
+    /// [`History::defect`], measured at the step's ends; converged: see
+    /// [`Master::converged_defect`]).
     #[inline]
     fn defect(&self, ci: usize, iv: &Interval) -> f64 {
         let implicit = self.opts.coupling != Coupling::Explicit;
         let yn = self.plan.source_value(ci);
-        let interior = implicit && !iv.restart;
-        self.history.defect(ci, &self.sent(ci), yn, iv.tn, interior)
+        if implicit && !iv.restart {
+            return self.converged_defect(ci, iv, yn);
+        }
+        self.history.defect(ci, &self.sent(ci), yn, iv.tn, false)
     }
 
     /// The largest local error estimate of the step `iv` relative to its connection's
