@@ -60,7 +60,7 @@ pub struct CouplingArgs {
     pub coupling: CouplingArg,
     /// Tolerance, relative to each connection's scale: of the coupling iterations (default 1e-6),
     /// or with --adaptive of the local error estimate (default 1e-4; the iterations then converge
-    /// to a hundredth of it, at most 1e-6).
+    /// to a tenth of it, inside the step's error as an implicit ODE solver's Newton iteration).
     #[arg(long, value_name = "TOL", allow_negative_numbers = true)]
     pub tol: Option<f64>,
     /// Most evaluations of a macro step by the iterative schemes (default 50); a step that has
@@ -187,7 +187,7 @@ impl CouplingArgs {
         let it = &mut opts.iteration;
         it.rtol = match self.adaptive {
             false => self.tol.unwrap_or(ITERATION_TOL),
-            true => (1e-2 * self.tol.unwrap_or(ADAPTIVE_TOL)).min(ITERATION_TOL),
+            true => 0.1 * self.tol.unwrap_or(ADAPTIVE_TOL),
         };
         it.max_iter = self.max_iter.unwrap_or(it.max_iter);
         it.relaxation = match self.relaxation.unwrap_or(RelaxationArg::Aitken) {

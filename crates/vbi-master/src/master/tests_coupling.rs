@@ -524,6 +524,129 @@ fn the_adaptive_step_meets_its_tolerance_and_lands_on_restart_times() {
     }
 }
 
+/// A two-mass problem with a transient: A starts displaced by 0.5 and its mode (6.3 rad/s,
+/// ζ ≈ 0.3) dies out in about 3 s, leaving the slow forced response at Ω = 3 rad/s (amplitude
+/// about 0.03).
+fn transient() -> TwoMass {
+    TwoMass {
+        x1_0: 0.5,
+        c1: 4.0,
+        f0: 1.0,
+        ..Default::default()
+    }
+}
+
+/// Converged IQN-ILS (p = 2) options: Jacobi, or Gauss–Seidel with A first.
+fn iqn2(alg: Algorithm, tol: Option<f64>, h0: f64) -> MasterOptions {
+    let order = if alg == Algorithm::GaussSeidel {
+        vec![0, 1]
+    } else {
+        vec![]
+    };
+    let mut o = opts(Coupling::IqnIls, alg, 2, order);
+    o.iteration.rtol = 1e-10;
+    o.iteration.nominal = vec![10.0, 0.5, 2.0];
+    o.adaptive = tol.map(|t| AdaptiveOptions::new(t, h0));
+    o
+}
+
+#[test]
+fn adaptive_iqn_ils_meets_its_tolerance_with_fewer_steps_than_the_fixed_step_of_its_error() {
+    let p = transient();
+    let (t_end, tol) = (10.0, 1e-4);
+    for alg in [Algorithm::Jacobi, Algorithm::GaussSeidel] {
+        let mut m = master(&p, 0.01, t_end, iqn2(alg, Some(tol), 0.01)).unwrap();
+        m.run().unwrap();
+        let (e, s) = (error(&p, &m), m.stats());
+        // x peaks at 0.5 (the initial displacement): the true error within 3x the tolerance.
+        assert!(e <= 3.0 * tol * 0.5, "{alg:?}: error {e:e}, {s:?}");
+        // The steps follow the transient: small while it rings, larger once it has died out.
+        let t = m.times();
+        let h_at = |a: f64| {
+            let i = t.iter().position(|&x| x >= a).unwrap();
+            t[i + 1] - t[i]
+        };
+        assert!(
+            h_at(5.0) > 2.0 * h_at(0.2),
+            "{alg:?}: {} vs {}",
+            h_at(5.0),
+            h_at(0.2)
+        );
+        // Fixed steps, halved until their error is no larger than the adaptive one's.
+        let mut h = 0.04;
+        let fixed = loop {
+            let mut f = master(&p, h, t_end, iqn2(alg, None, h)).unwrap();
+            f.run().unwrap();
+            if error(&p, &f) <= e || h < 1e-3 {
+                break (h, error(&p, &f), f.stats());
+            }
+            h /= 2.0;
+        };
+        assert!(
+            fixed.1 <= e,
+            "{alg:?}: no fixed step reaches {e:e}: {fixed:?}"
+        );
+        // Measured: Jacobi 5.0e-6 in 3752 fmi2DoStep against H = 5 ms, 9.1e-7 in 8768 (10 ms is
+        // above 5.0e-6); Gauss–Seidel 4.8e-6 in 3566 against 8446.
+        assert!(
+            3 * s.fmi_steps < 2 * fixed.2.fmi_steps,
+            "{alg:?}: adaptive {e:e} in {} fmi2DoStep, fixed {fixed:?}",
+            s.fmi_steps
+        );
+    }
+}
+
+#[test]
+fn a_rejected_adaptive_step_leaves_no_trace() {
+    // A first step of 0.3 s is rejected (several times); the step finally accepted, taken
+    // first by a run that starts with it, gives bit-identical rows, history and statistics but
+    // for the rejections: the slaves, the exchange, the IQN-ILS columns and the scales were
+    // rolled back.
+    let p = transient();
+    for alg in [Algorithm::Jacobi, Algorithm::GaussSeidel] {
+        let o = iqn2(alg, Some(1e-5), 0.3);
+        let mut a = master(&p, 0.3, 6.0, o.clone()).unwrap();
+        a.start().unwrap();
+        a.step().unwrap();
+        assert!(a.stats().rejected > 0, "{alg:?}: {:?}", a.stats());
+        let h1 = a.times()[1];
+        let (x, y) = (a.slaves(), p.slaves(1e-3));
+        let grid = Grid {
+            t0: 0.0,
+            dt: h1,
+            n: 1000,
+        };
+        let mut b = Master::new(vec![y.0, y.1], &links(), &records(), grid, o).unwrap();
+        b.start().unwrap();
+        b.step().unwrap();
+        assert_eq!(b.stats().rejected, 0);
+        assert_eq!(b.times()[..2], a.times()[..2], "{alg:?}");
+        let bits = |m: &Master<MockSlave>| {
+            m.rows()[..6]
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b), "{alg:?}");
+        assert_eq!(x[0].time(), b.slaves()[0].time());
+        // The next steps agree as well: the same history and IQN-ILS columns (the ladders of
+        // step lengths, h0 · 2^(j/8), start from h0 = 0.3 and from h1: their rungs differ in
+        // the last bits).
+        for _ in 0..5 {
+            a.step().unwrap();
+            b.step().unwrap();
+        }
+        assert_eq!(a.stats().iterations, b.stats().iterations, "{alg:?}");
+        let near = |x: &[f64], y: &[f64]| {
+            x.iter()
+                .zip(y)
+                .all(|(u, v)| (u - v).abs() <= 1e-12 * (1.0 + u.abs()))
+        };
+        assert!(near(&a.times()[..7], &b.times()[..7]), "{alg:?}");
+        assert!(near(&a.rows()[..21], &b.rows()[..21]), "{alg:?}");
+    }
+}
+
 #[test]
 fn the_energy_residual_shrinks_with_the_coupling_error_and_nepce_takes_it_back() {
     let p = TwoMass::default();
