@@ -166,6 +166,38 @@ fn the_study_covers_the_schemes_and_draws_the_pareto_plot() {
     assert!(csv.lines().next().unwrap().contains("fmi_calls"));
 }
 
+/// The study's header names the vehicle as `vbi cosim` does: the wheel vehicle is the wheel,
+/// not the oscillator it is built on.
+#[test]
+fn the_study_header_names_the_wheel() {
+    let dir = cfmu::scratch("cli_coupling_study_wheel");
+    let out = ok(&vbi(&[
+        "study",
+        "step-size",
+        "--vehicle",
+        "wheel",
+        "--t-end",
+        "0.3",
+        "--steps",
+        "0.002",
+        "--algorithms",
+        "gauss-seidel",
+        "--extrapolations",
+        "2",
+        "--couplings",
+        "explicit",
+        "--out-dir",
+        dir.to_str().unwrap(),
+    ]));
+    let first = out.lines().next().unwrap_or_default();
+    assert!(
+        first.starts_with(
+            "vbi study step-size: wheel (m_w = 2200 kg, k_h = 2.29e9 N/m) at 160 km/h"
+        ),
+        "{first}"
+    );
+}
+
 /// The explicit default on the wheel (Jacobi, hold, H = 1 ms: beyond the 162 Hz contact mode's
 /// limit, 28 % off) is not an answer: `vbi cosim` says so and names the implicit coupling; the
 /// same vehicle with IQN-ILS at 2 ms (0.03 % off) and the seed's default draw no such warning.

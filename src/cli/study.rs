@@ -213,7 +213,7 @@ fn print_header(
 ) {
     println!(
         "vbi study step-size: {} at {} km/h, {} mode(s); error against monolithic RK45 (rtol 1e-11)",
-        case.kind.name(),
+        crate::simulate::describe_load(&case.scenario, case.kind),
         crate::cosim::short(case.scenario.speed_kmh),
         case.scenario.bridge.n_modes
     );
