@@ -30,7 +30,9 @@
 //! or the end. Every accepted point but those just after an event is recorded.
 
 use super::implicit::Attempt;
-use super::{AdaptiveOptions, CoSimSlave, Coupling, Interval, Master, Source};
+use super::{
+    AdaptiveOptions, Algorithm, CoSimSlave, Coupling, Interval, Master, Relaxation, Source,
+};
 use vbi_core::{Error, Grid, Result};
 
 #[derive(Clone, Debug)]
@@ -184,7 +186,7 @@ impl<S: CoSimSlave> Master<S> {
             let a = self.attempt(&iv)?;
             let Some(tol) = self.clock.as_ref().map(|c| c.opts.tol) else {
                 if !a.converged {
-                    return Err(self.not_converged(&iv, &a));
+                    return Err(self.failed(&iv, &a));
                 }
                 break a;
             };
@@ -225,13 +227,13 @@ impl<S: CoSimSlave> Master<S> {
         self.stats.rejected += 1;
         self.stats.evaluations += a.iters;
         let Some(c) = self.clock.as_mut() else {
-            return Err(self.not_converged(iv, a));
+            return Err(self.failed(iv, a));
         };
         if !c.reject(iv, eps) {
             let h_min = c.opts.h_min;
             let why = match a.converged {
                 true => format!("the local error estimate is {eps:.3e} times the tolerance"),
-                false => self.not_converged(iv, a).to_string(),
+                false => self.failed(iv, a).to_string(),
             };
             return Err(Error::Solver(format!(
                 "adaptive macro step: at t = {:.9} s the step would fall below the smallest, \
@@ -243,6 +245,24 @@ impl<S: CoSimSlave> Master<S> {
             it.discard();
         }
         self.restore()
+    }
+
+    /// The error for the attempt `a` at `iv` that did not converge; under Jacobi with Aitken
+    /// relaxation and more than one unknown it says why that combination stalls.
+    fn failed(&self, iv: &Interval, a: &Attempt) -> Error {
+        let e = self.not_converged(iv, a);
+        let aitken = matches!(self.opts.iteration.relaxation, Relaxation::Aitken(_));
+        let jacobi = self.opts.algorithm == Algorithm::Jacobi && self.topo.conns.len() > 1;
+        let Error::Solver(msg) = e else { return e };
+        if !(self.opts.coupling == Coupling::Iterative && aitken && jacobi) {
+            return Error::Solver(msg);
+        }
+        Error::Solver(format!(
+            "{}; Aitken's relaxation suits the serial (Gauss-Seidel) form: under Jacobi its one \
+             factor for every unknown is set by the interface's stiffest direction and swings \
+             from iteration to iteration; take --algorithm gauss-seidel or --coupling iqn-ils",
+            msg.trim_end_matches(|c: char| c == '.')
+        ))
     }
 
     /// One attempt at `iv` by the configured scheme; a step across a restart time is explicit.

@@ -379,6 +379,18 @@ fn a_configuration_that_cannot_converge_is_reported() {
             "{alg:?}: {e}"
         );
     }
+    // Aitken under Jacobi does not, and the error says why.
+    let mut o = opts(Coupling::Iterative, Algorithm::Jacobi, 1, vec![]);
+    o.iteration.rtol = 1e-8;
+    let e = master(&stiff, 0.05, 1.0, o)
+        .unwrap()
+        .run()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("did not converge") && e.contains("Aitken's relaxation suits the serial"),
+        "{e}"
+    );
     // Aitken (Gauss–Seidel: one interface value) and IQN-ILS (either) converge on it.
     for (coupling, alg) in [
         (Coupling::Iterative, Algorithm::GaussSeidel),
