@@ -261,7 +261,7 @@ impl<S: CoSimSlave> Master<S> {
             "{}; Aitken's relaxation suits the serial (Gauss-Seidel) form: under Jacobi its one \
              factor for every unknown is set by the interface's stiffest direction and swings \
              from iteration to iteration; take --algorithm gauss-seidel or --coupling iqn-ils",
-            msg.trim_end_matches(|c: char| c == '.')
+            msg.trim_end_matches('.')
         ))
     }
 
