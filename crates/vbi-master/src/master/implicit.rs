@@ -132,6 +132,7 @@ impl<S: CoSimSlave> Master<S> {
             it.x[k] = self.history.extrapolation(ci).value(h);
             it.w[k] = self.scales.weight(ci, rtol, it.x[k]);
         }
+        it.accel.predict(&mut it.x, h, self.opts.extrapolation);
         self.source = Source::Guess;
         let mut last = Attempt::default();
         for n in 1..=max_iter {
@@ -149,6 +150,7 @@ impl<S: CoSimSlave> Master<S> {
                 last.check(ci, it.hx[k] - it.x[k], tol);
             }
             if last.converged {
+                it.accel.end_step(&it.hx, h);
                 break;
             }
             if n < max_iter {
