@@ -26,7 +26,9 @@
 
 use std::cell::RefCell;
 
-use crate::model::{check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot};
+use crate::model::{
+    all_finite, check_order, not_input, take, unknown_vr, InputPoly, Model, ModelSnapshot,
+};
 use crate::variables::{Causality, Table, VarType, Variable};
 use vbi_core::{Error, Result};
 
@@ -397,6 +399,8 @@ pub trait Glue: Sized + Send {
 struct OutputCache {
     values: Vec<f64>,
     stale: Mask,
+    /// Every value is finite (known when nothing is stale).
+    finite: bool,
     /// Output derivatives (orders 1 and 2), valid when `derivatives_valid`.
     derivatives: Vec<[f64; 2]>,
     derivatives_valid: bool,
@@ -407,6 +411,7 @@ impl OutputCache {
         OutputCache {
             values: vec![0.0; n],
             stale: Mask::ALL,
+            finite: false,
             derivatives: vec![[0.0; 2]; n],
             derivatives_valid: false,
         }
@@ -415,6 +420,13 @@ impl OutputCache {
     fn forget(&mut self) {
         self.stale = Mask::ALL;
         self.derivatives_valid = false;
+    }
+    /// Computes the stale values by `glue` (none stale after), and whether all are finite.
+    #[inline]
+    fn update<G: Glue>(&mut self, glue: &G, c: &Ctx) {
+        glue.outputs(c, &self.stale, &mut self.values);
+        self.stale = Mask::NONE;
+        self.finite = all_finite(&self.values);
     }
 }
 
@@ -533,9 +545,7 @@ impl<G: Glue> TableModel<G> {
         let mut c = self.cache.borrow_mut();
         if !c.stale.is_empty() {
             self.check_conflict()?;
-            let OutputCache { values, stale, .. } = &mut *c;
-            self.glue.outputs(&self.ctx(), stale, values);
-            *stale = Mask::NONE;
+            c.update(&self.glue, &self.ctx());
         }
         Ok(())
     }
@@ -607,9 +617,7 @@ impl<G: Glue> Model for TableModel<G> {
         }
         let mut c = self.cache.borrow_mut();
         if !c.stale.is_empty() {
-            let OutputCache { values, stale, .. } = &mut *c;
-            self.glue.outputs(&self.ctx(), stale, values);
-            *stale = Mask::NONE;
+            c.update(&self.glue, &self.ctx());
         }
         for (o, &vr) in out.iter_mut().zip(vrs) {
             // Outputs, the common read, first.
@@ -620,6 +628,28 @@ impl<G: Glue> Model for TableModel<G> {
             };
         }
         Ok(())
+    }
+
+    /// The cache (refreshed when stale) when it is all finite and every `vrs` is an output:
+    /// a check of the value references, then the copies.
+    #[inline]
+    fn get_finite_outputs(&self, vrs: &[u32], out: &mut [f64]) -> bool {
+        if self.conflict.is_some() {
+            return false;
+        }
+        let mut c = self.cache.borrow_mut();
+        if !c.stale.is_empty() {
+            c.update(&self.glue, &self.ctx());
+        }
+        let n = c.values.len();
+        let at = |vr: u32| (self.layout.packed_slot(vr) ^ OUTPUT_BITS) as usize;
+        if !c.finite || !vrs.iter().all(|&vr| at(vr) < n) {
+            return false;
+        }
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            *o = c.values[at(vr)];
+        }
+        true
     }
 
     fn check_real(&self, vr: u32, v: f64) -> Result<()> {

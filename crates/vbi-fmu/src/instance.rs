@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use crate::bridge::BridgeFmu;
 use crate::fmustate::{self, Snapshot};
 use crate::handles::StateTable;
-use crate::model::{Model, ModelSnapshot};
+use crate::model::{all_finite, Model, ModelSnapshot};
 use crate::moving_force::MovingForceFmu;
 use crate::railcar::RailCarFmu;
 use crate::state_machine::{Func, State};
@@ -212,6 +212,10 @@ impl Model for AnyModel {
     #[inline]
     fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         each!(self, m => m.get_reals(vrs, out))
+    }
+    #[inline]
+    fn get_finite_outputs(&self, vrs: &[u32], out: &mut [f64]) -> bool {
+        each!(self, m => m.get_finite_outputs(vrs, out))
     }
     #[inline]
     fn check_reals(&self, vrs: &[u32], vals: &[f64]) -> std::result::Result<(), (usize, Error)> {
@@ -432,6 +436,8 @@ pub struct Instance {
     stop_time: Option<f64>,
     /// The FMU states of this instance (freed with it).
     states: StateTable,
+    /// The model's messages about the last step, before they are logged (kept empty).
+    lines: Vec<crate::adapter::LogLine>,
     /// Test hook: the next `fmi2DoStep` panics (exists only in the crate's unit tests).
     #[cfg(test)]
     panic_next_step: bool,
@@ -493,6 +499,7 @@ impl Instance {
             vars,
             stop_time: None,
             states: StateTable::default(),
+            lines: Vec::new(),
             #[cfg(test)]
             panic_next_step: false,
         };
@@ -724,10 +731,15 @@ impl Instance {
     /// state that overflowed) is refused and puts the instance in the error state: the steps
     /// check only the few state values, every output is checked here, where it is read.
     ///
-    /// `out` is written only on success: the values go through a buffer on the stack (or the
-    /// heap for more than [`GET_BUFFER`] values) and are copied out once all are checked.
+    /// `out` is written only on success: outputs of a model whose outputs are all finite go
+    /// straight into `out` (the exchange's reads); other reads go through a buffer on the stack
+    /// (or the heap for more than [`GET_BUFFER`] values) and are copied out once all are
+    /// checked.
     #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        if self.model.get_finite_outputs(vrs, out) {
+            return Ok(());
+        }
         // The model refuses a value reference that is not a Real variable; the error then
         // names the variable.
         self.read_checked(vrs, out, "", |m, vrs, buf| m.get_reals(vrs, buf))
@@ -987,25 +999,32 @@ impl Instance {
             self.state = State::Error;
             return Err(e);
         }
-        // What happened inside the step (a wheel lost contact at a time), as log lines.
-        self.log_model_messages();
+        // What happened inside the step (a wheel lost contact at a time), as log lines: moved
+        // into the instance's own buffer (no allocation), logged out of the common path.
+        self.model.drain_log(&mut self.lines);
+        if !self.lines.is_empty() {
+            self.log_model_messages();
+        }
         // The model has checked its state; the outputs are checked where they are read
         // (`get_real`), so a step does not evaluate them all once more.
         Ok(())
     }
 
-    /// Logs what the model reported about the step (a loss of contact), if anything.
-    #[inline]
+    /// Logs what the model reported about the step (a loss of contact) and empties the buffer.
+    #[cold]
+    #[inline(never)]
     fn log_model_messages(&mut self) {
-        let mut lines = Vec::new();
-        self.model.drain_log(&mut lines);
-        for l in lines {
+        let lines = std::mem::take(&mut self.lines);
+        for l in &lines {
             if l.warning {
                 self.log(fmi2Status::fmi2Warning, "logStatusWarning", &l.text);
             } else {
                 self.event(&l.text);
             }
         }
+        // The buffer's memory back, for the next step's messages.
+        self.lines = lines;
+        self.lines.clear();
     }
 
     fn snapshot(&self) -> Snapshot {
@@ -1135,13 +1154,6 @@ fn not_finite(var: &Variable, v: f64) -> Error {
 
 /// The error for a value reference that is unknown or not of type `ty`.
 #[cold]
-/// True when every value is finite (one pass without a branch per value: 0 x is ±0 for a
-/// finite x and NaN for an infinite or NaN one).
-#[inline]
-fn all_finite(vals: &[f64]) -> bool {
-    vals.iter().fold(0.0, |acc, &x| acc + 0.0 * x) == 0.0
-}
-
 fn wrong_var(vr: u32, v: Option<&'static Variable>, ty: VarType) -> Error {
     match v {
         None => Error::Fmi(format!("unknown value reference {vr}")),

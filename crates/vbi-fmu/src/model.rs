@@ -126,6 +126,13 @@ impl InputPoly {
     }
 }
 
+/// True when every value is finite (one pass without a branch per value: 0 x is ±0 for a
+/// finite x and NaN for an infinite or NaN one).
+#[inline]
+pub fn all_finite(vals: &[f64]) -> bool {
+    vals.iter().fold(0.0, |acc, &x| acc + 0.0 * x) == 0.0
+}
+
 #[cold]
 fn bad_order(order: i32) -> Error {
     Error::Fmi(format!(
@@ -163,6 +170,13 @@ pub trait Model: Send {
             *o = self.get_real(vr)?;
         }
         Ok(())
+    }
+    /// [`Model::get_reals`] for a read that needs no check of its own: true, with the values
+    /// in `out`, when every `vrs` is a Real output and every output is finite now; false, with
+    /// `out` untouched, otherwise (the instance then reads through its checked path). The
+    /// default never takes this path.
+    fn get_finite_outputs(&self, _vrs: &[u32], _out: &mut [f64]) -> bool {
+        false
     }
     /// [`Model::check_real`] for several values; on a refusal, the index of the value with the
     /// error.
