@@ -184,6 +184,20 @@ macro_rules! each {
     };
 }
 
+impl AnyModel {
+    /// `fmi2DoStep` with one dispatch: the model's time set to `t`, the step of length `h`,
+    /// then the model's messages about it moved into `log`.
+    #[inline]
+    fn step_from(&mut self, t: f64, h: f64, log: &mut Vec<crate::adapter::LogLine>) -> Result<()> {
+        each!(self, m => {
+            m.set_time(t);
+            m.do_step(h)?;
+            m.drain_log(log);
+            Ok(())
+        })
+    }
+}
+
 impl Model for AnyModel {
     #[inline]
     fn table(&self) -> Table {
@@ -968,13 +982,15 @@ impl Instance {
     /// `fmi2DoStep`: checks the communication point (relative tolerance [`TIME_RTOL`]), the step
     /// size and the stop time, then advances the model exactly over the step.
     pub fn do_step(&mut self, t: f64, h: f64, no_set_prior: bool) -> Result<()> {
-        if !(h.is_finite() && h > 0.0) {
+        // (Each check is one comparison that NaN and the infinities fail.)
+        if !(h > 0.0 && h < f64::INFINITY) {
             return Err(Error::Fmi(format!(
                 "fmi2DoStep: communicationStepSize must be finite and > 0, got {h}"
             )));
         }
         let now = self.model.time();
-        if !t.is_finite() || (t - now).abs() > TIME_RTOL * (now.abs() + h) {
+        let at_now = (t - now).abs() <= TIME_RTOL * (now.abs() + h);
+        if !at_now {
             return Err(Error::Fmi(format!(
                 "fmi2DoStep: currentCommunicationPoint {t} s is not the FMU's time {now} s"
             )));
@@ -993,15 +1009,13 @@ impl Instance {
         if std::mem::take(&mut self.panic_next_step) {
             panic!("test hook: panic injected in fmi2DoStep");
         }
-        // From the master's communication point (within TIME_RTOL of the model's time) to t + h.
-        self.model.set_time(t);
-        if let Err(e) = self.model.do_step(h) {
+        // From the master's communication point (within TIME_RTOL of the model's time) to t + h;
+        // what happened inside the step (a wheel lost contact at a time) as log lines, moved
+        // into the instance's own buffer (no allocation) and logged out of the common path.
+        if let Err(e) = self.model.step_from(t, h, &mut self.lines) {
             self.state = State::Error;
             return Err(e);
         }
-        // What happened inside the step (a wheel lost contact at a time), as log lines: moved
-        // into the instance's own buffer (no allocation), logged out of the common path.
-        self.model.drain_log(&mut self.lines);
         if !self.lines.is_empty() {
             self.log_model_messages();
         }
