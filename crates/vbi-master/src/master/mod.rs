@@ -151,6 +151,9 @@ pub struct Master<S: CoSimSlave> {
     opts: MasterOptions,
     /// Explicit coupling on the fixed grid: the plain advance / accept path.
     fast: bool,
+    /// `fast` with nothing measured at acceptance (no energy, estimate or NEPCE): the row and
+    /// the history alone.
+    lean: bool,
     scales: Scales,
     /// The plan's values at the start of the step (rollback), when the scheme rolls back.
     snapshot: Option<PlanSnapshot>,
@@ -231,6 +234,7 @@ impl<S: CoSimSlave> Master<S> {
             grid,
             output_derivatives: opts.output_derivatives,
             fast,
+            lean: fast && energy.is_empty() && !opts.estimate && !opts.nepce,
             scales,
             snapshot,
             iteration,
@@ -480,7 +484,7 @@ impl<S: CoSimSlave> Master<S> {
     #[inline]
     fn accept(&mut self, iv: &Interval, iters: usize) -> Result<()> {
         // Explicit on the fixed grid with nothing measured: the row and the history alone.
-        if self.fast && self.energy.is_empty() && !self.opts.estimate && !self.opts.nepce {
+        if self.lean {
             let (plan, history, recorder, slaves) = (
                 &mut self.plan,
                 &mut self.history,

@@ -298,8 +298,9 @@ impl ExchangePlan {
         }
     }
 
-    /// Reads the recorded outputs that the exchange does not read (a call per component).
-    #[inline]
+    /// Reads the recorded outputs that the exchange does not read (a call per component;
+    /// inlined into the recorder's one call per macro step).
+    #[inline(always)]
     pub fn read_recorded<S: CoSimSlave>(&mut self, slaves: &mut [S]) -> Result<()> {
         for call in &self.rec_calls {
             let vrs = &self.vrs[call.lo..call.hi];

@@ -50,7 +50,8 @@ impl Recorder {
 
     /// Records row `row` at time `t` (just after the exchange at its point). Rows beyond those
     /// preallocated (an adaptive run that took more steps than foreseen) grow the buffers.
-    #[inline]
+    /// (Always inlined: one call per macro step, whose arguments are in registers there.)
+    #[inline(always)]
     pub fn record<S: CoSimSlave>(
         &mut self,
         row: usize,
