@@ -20,6 +20,8 @@ use nalgebra::{DMatrix, SMatrix, SVector};
 
 use super::railcar::{CarMatrix, RailCarParams, N_DOF, N_WHEELS, WHEEL_DOF};
 use super::sdof::bounded_substeps;
+use super::switching::regula_falsi;
+use std::convert::Infallible;
 use vbi_core::{Error, Result};
 
 /// States of one car (positions and velocities).
@@ -393,38 +395,17 @@ impl RailCarStepper {
         let gap = |x: &CarState, t: f64| self.gaps(x, &at(w, t))[k];
         // f > 0 where the mode still holds (a gap that must stay positive, or negative).
         let sign = if mode[k] { 1.0 } else { -1.0 };
-        let (mut a, mut b) = (ta, tb);
-        let (mut fa, mut xb) = (sign * gap(xa, ta), state(tb));
-        let mut fb = sign * gap(&xb, tb);
+        let fa = sign * gap(xa, ta);
         if fa <= 0.0 {
             return (ta, *xa);
         }
-        let mut side = 0;
-        for _ in 0..100 {
-            if b - a <= 1e-12 + 4.0 * f64::EPSILON * b.abs() {
-                break;
-            }
-            let mut c = (a * fb - b * fa) / (fb - fa);
-            if !(c > a && c < b) {
-                c = 0.5 * (a + b);
-            }
+        let xb = state(tb);
+        let fb = sign * gap(&xb, tb);
+        let eval = |c: f64| -> Result<(f64, CarState), Infallible> {
             let xc = state(c);
-            let fc = sign * gap(&xc, c);
-            if fc <= 0.0 {
-                (b, fb, xb) = (c, fc, xc);
-                if side == -1 {
-                    fa *= 0.5;
-                }
-                side = -1;
-            } else {
-                (a, fa) = (c, fc);
-                if side == 1 {
-                    fb *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        (b, xb)
+            Ok((sign * gap(&xc, c), xc))
+        };
+        regula_falsi((ta, fa), (tb, fb, xb), eval).unwrap_or_else(|e| match e {})
     }
 
     /// The state and its first three time derivatives now, under rails at `w` (the mode the
@@ -556,6 +537,36 @@ mod tests {
         assert!(d_many < 1e-12, "sub-steps differ by {d_many:e}");
         assert!(d_ref < 1e-9, "dopri5 differs by {d_ref:e}");
         assert!(one.events().is_empty());
+    }
+
+    #[test]
+    fn propagators_are_cached_per_step_length_and_contact_mode() {
+        // A master's run alternates a few step lengths (its grid's last bits, the pieces cut at
+        // restart times); each (sub-step length, mode) pair is built once and then reused.
+        let p = RailCarParams::default();
+        let mut s = RailCarStepper::new(&p, 9.81).unwrap();
+        let hs = [0.001, 0.0005, 0.002];
+        let mut first_round = 0;
+        for i in 0..900 {
+            let w = 1e-5 * (i as f64 * 0.01).sin();
+            s.advance(hs[i % 3], &[[w, 0.0, 0.0]; N_WHEELS]).unwrap();
+            if i == 2 {
+                first_round = s.propagators_built();
+            }
+        }
+        assert!(s.events().is_empty(), "the car stays on the rails");
+        assert!(first_round >= 1);
+        assert_eq!(
+            s.propagators_built(),
+            first_round,
+            "no miss after the first round"
+        );
+        let before = s.propagators_built();
+        s.advance(0.00075, &[[0.0; 3]; N_WHEELS]).unwrap();
+        assert!(
+            s.propagators_built() > before,
+            "a new step length is a miss"
+        );
     }
 
     #[test]
