@@ -1239,6 +1239,42 @@ mod tests {
         }
     }
 
+    /// The direct read of outputs (`Model::get_finite_outputs`, the exchange's reads) gives the
+    /// bits of the checked read for every model; it is not taken, and `out` stays as it was,
+    /// for a read that is not of outputs only or while an output is not finite.
+    #[test]
+    fn the_direct_read_of_finite_outputs_matches_the_checked_read() {
+        let real = |kind: ModelKind, c: Causality| -> Vec<u32> {
+            let vars = kind.table().vars();
+            let rows = vars
+                .iter()
+                .filter(|v| v.ty == VarType::Real && v.causality == c);
+            rows.map(|v| v.vr).collect()
+        };
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for kind in ModelKind::ALL {
+            let mut m = kind.new_model();
+            m.do_step(1e-3).unwrap();
+            let outputs = real(kind, Causality::Output);
+            let mut direct = vec![f64::NAN; outputs.len()];
+            assert!(m.get_finite_outputs(&outputs, &mut direct), "{kind:?}");
+            let mut checked = vec![0.0; outputs.len()];
+            m.get_reals(&outputs, &mut checked).unwrap();
+            assert_eq!(bits(&direct), bits(&checked), "{kind:?}");
+            let param = real(kind, Causality::Parameter)[0];
+            let mut out = [f64::NAN; 2];
+            assert!(!m.get_finite_outputs(&[outputs[0], param], &mut out));
+            assert!(out.iter().all(|x| x.is_nan()), "{kind:?}: {out:?}");
+        }
+        // A MovingForce at 1e300 m/s is at x = inf after a step of 1e10 s.
+        let mut m = ModelKind::MovingForce.new_model();
+        m.set_real(crate::moving_force::VR_SPEED, 1e300).unwrap();
+        m.do_step(1e10).unwrap();
+        let mut out = [f64::NAN; 1];
+        assert!(!m.get_finite_outputs(&[crate::moving_force::VR_F], &mut out));
+        assert!(out[0].is_nan());
+    }
+
     /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken when every value, settable and
     /// finite, is for a Real input) leaves every model in the same state as the checked path (`check_reals` then
     /// `set_reals`), for each input alone and for all inputs at once, and refuses what is not
