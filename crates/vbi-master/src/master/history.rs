@@ -97,62 +97,22 @@ impl History {
         self.len == 0
     }
 
-    /// Past values held per connection (only the newest for p = 0).
-    #[inline]
-    pub fn depth(&self) -> usize {
-        match self.p > 0 {
-            false => self.len.min(1),
-            true => self.len,
-        }
-    }
-
     /// Connection `ci`'s value at the newest accepted point.
     #[inline]
     pub fn newest(&self, ci: usize) -> f64 {
         self.conns[ci].y[0]
     }
 
-    /// The polynomial through (`tn`, `yn`) and the newest `q` accepted values of connection
-    /// `ci` (q ≤ depth), evaluated at `t` (Newton's divided differences).
-    pub fn through(&self, ci: usize, yn: f64, tn: f64, q: usize, t: f64) -> f64 {
-        let (y, ts) = (&self.conns[ci].y, &self.t);
-        let mut xs = [tn; HIST + 1];
-        let mut c = [yn; HIST + 1];
-        xs[1..=q].copy_from_slice(&ts[..q]);
-        c[1..=q].copy_from_slice(&y[..q]);
-        // In-place divided differences: c[j] = f[x_0 .. x_j].
-        for k in 1..=q {
-            for j in (k..=q).rev() {
-                c[j] = (c[j] - c[j - 1]) / (xs[j] - xs[j - k]);
-            }
-        }
-        let mut v = c[q];
-        for j in (0..q).rev() {
-            v = v * (t - xs[j]) + c[j];
-        }
-        v
-    }
-
-    /// The local error estimate of connection `ci` over the step to (`tn`, `yn`): the largest
-    /// difference between the input polynomial `sent` and the best polynomial the master knows
-    /// after the step, the one through the new value and one past value more than the order p
-    /// allows. That polynomial passes through the newest past value and the new one, so at the
-    /// step's ends the difference is that of values; with `interior` (inputs interpolated through
-    /// an end value: the difference vanishes at both ends) it is taken in the middle as well. For
-    /// an explicit step this is the defect of the extrapolation at the end of the step, for an
-    /// interpolated one the interpolation error in its middle, for a shifted one the shift.
+    /// The local error estimate of connection `ci` over the explicit step to (`tn`, `yn`): the
+    /// largest difference between the input polynomial `sent` and the values the step's ends
+    /// turned out to have (the defect of the extrapolation at the end of the step; for a shifted
+    /// input, the shift). Converged steps have their own estimate (`Master::converged_defect`).
     #[inline]
-    pub fn defect(&self, ci: usize, sent: &InputPoly, yn: f64, tn: f64, interior: bool) -> f64 {
+    pub fn defect(&self, ci: usize, sent: &InputPoly, yn: f64, tn: f64) -> f64 {
         let h = tn - self.t[0];
-        let e = (sent.value(h) - yn)
+        (sent.value(h) - yn)
             .abs()
-            .max((sent.u0 - self.conns[ci].y[0]).abs());
-        if interior {
-            let q = (self.p + 1).min(self.depth());
-            let mid = self.through(ci, yn, tn, q, self.t[0] + 0.5 * h);
-            return e.max((sent.value(0.5 * h) - mid).abs());
-        }
-        e
+            .max((sent.u0 - self.conns[ci].y[0]).abs())
     }
 
     /// Accepts the point `t`: `values[places[ci]]` is connection ci's source output there;

@@ -464,7 +464,7 @@ impl<S: CoSimSlave> Master<S> {
         if implicit && !iv.restart {
             return self.converged_defect(ci, iv, yn);
         }
-        self.history.defect(ci, &self.sent(ci), yn, iv.tn, false)
+        self.history.defect(ci, &self.sent(ci), yn, iv.tn)
     }
 
     /// The largest local error estimate of the step `iv` relative to its connection's
