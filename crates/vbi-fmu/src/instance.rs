@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use crate::bridge::BridgeFmu;
 use crate::fmustate::{self, Snapshot};
 use crate::handles::StateTable;
-use crate::model::{Model, ModelSnapshot};
+use crate::model::{all_finite, Model, ModelSnapshot};
 use crate::moving_force::MovingForceFmu;
 use crate::railcar::RailCarFmu;
 use crate::state_machine::{Func, State};
@@ -184,6 +184,20 @@ macro_rules! each {
     };
 }
 
+impl AnyModel {
+    /// `fmi2DoStep` with one dispatch: the model's time set to `t`, the step of length `h`,
+    /// then the model's messages about it moved into `log`.
+    #[inline]
+    fn step_from(&mut self, t: f64, h: f64, log: &mut Vec<crate::adapter::LogLine>) -> Result<()> {
+        each!(self, m => {
+            m.set_time(t);
+            m.do_step(h)?;
+            m.drain_log(log);
+            Ok(())
+        })
+    }
+}
+
 impl Model for AnyModel {
     #[inline]
     fn table(&self) -> Table {
@@ -212,6 +226,10 @@ impl Model for AnyModel {
     #[inline]
     fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
         each!(self, m => m.get_reals(vrs, out))
+    }
+    #[inline]
+    fn get_finite_outputs(&self, vrs: &[u32], out: &mut [f64]) -> bool {
+        each!(self, m => m.get_finite_outputs(vrs, out))
     }
     #[inline]
     fn check_reals(&self, vrs: &[u32], vals: &[f64]) -> std::result::Result<(), (usize, Error)> {
@@ -432,6 +450,8 @@ pub struct Instance {
     stop_time: Option<f64>,
     /// The FMU states of this instance (freed with it).
     states: StateTable,
+    /// The model's messages about the last step, before they are logged (kept empty).
+    lines: Vec<crate::adapter::LogLine>,
     /// Test hook: the next `fmi2DoStep` panics (exists only in the crate's unit tests).
     #[cfg(test)]
     panic_next_step: bool,
@@ -493,6 +513,7 @@ impl Instance {
             vars,
             stop_time: None,
             states: StateTable::default(),
+            lines: Vec::new(),
             #[cfg(test)]
             panic_next_step: false,
         };
@@ -724,10 +745,15 @@ impl Instance {
     /// state that overflowed) is refused and puts the instance in the error state: the steps
     /// check only the few state values, every output is checked here, where it is read.
     ///
-    /// `out` is written only on success: the values go through a buffer on the stack (or the
-    /// heap for more than [`GET_BUFFER`] values) and are copied out once all are checked.
+    /// `out` is written only on success: outputs of a model whose outputs are all finite go
+    /// straight into `out` (the exchange's reads); other reads go through a buffer on the stack
+    /// (or the heap for more than [`GET_BUFFER`] values) and are copied out once all are
+    /// checked.
     #[inline]
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<()> {
+        if self.model.get_finite_outputs(vrs, out) {
+            return Ok(());
+        }
         // The model refuses a value reference that is not a Real variable; the error then
         // names the variable.
         self.read_checked(vrs, out, "", |m, vrs, buf| m.get_reals(vrs, buf))
@@ -956,13 +982,15 @@ impl Instance {
     /// `fmi2DoStep`: checks the communication point (relative tolerance [`TIME_RTOL`]), the step
     /// size and the stop time, then advances the model exactly over the step.
     pub fn do_step(&mut self, t: f64, h: f64, no_set_prior: bool) -> Result<()> {
-        if !(h.is_finite() && h > 0.0) {
+        // (Each check is one comparison that NaN and the infinities fail.)
+        if !(h > 0.0 && h < f64::INFINITY) {
             return Err(Error::Fmi(format!(
                 "fmi2DoStep: communicationStepSize must be finite and > 0, got {h}"
             )));
         }
         let now = self.model.time();
-        if !t.is_finite() || (t - now).abs() > TIME_RTOL * (now.abs() + h) {
+        let at_now = (t - now).abs() <= TIME_RTOL * (now.abs() + h);
+        if !at_now {
             return Err(Error::Fmi(format!(
                 "fmi2DoStep: currentCommunicationPoint {t} s is not the FMU's time {now} s"
             )));
@@ -981,31 +1009,36 @@ impl Instance {
         if std::mem::take(&mut self.panic_next_step) {
             panic!("test hook: panic injected in fmi2DoStep");
         }
-        // From the master's communication point (within TIME_RTOL of the model's time) to t + h.
-        self.model.set_time(t);
-        if let Err(e) = self.model.do_step(h) {
+        // From the master's communication point (within TIME_RTOL of the model's time) to t + h;
+        // what happened inside the step (a wheel lost contact at a time) as log lines, moved
+        // into the instance's own buffer (no allocation) and logged out of the common path.
+        if let Err(e) = self.model.step_from(t, h, &mut self.lines) {
             self.state = State::Error;
             return Err(e);
         }
-        // What happened inside the step (a wheel lost contact at a time), as log lines.
-        self.log_model_messages();
+        if !self.lines.is_empty() {
+            self.log_model_messages();
+        }
         // The model has checked its state; the outputs are checked where they are read
         // (`get_real`), so a step does not evaluate them all once more.
         Ok(())
     }
 
-    /// Logs what the model reported about the step (a loss of contact), if anything.
-    #[inline]
+    /// Logs what the model reported about the step (a loss of contact) and empties the buffer.
+    #[cold]
+    #[inline(never)]
     fn log_model_messages(&mut self) {
-        let mut lines = Vec::new();
-        self.model.drain_log(&mut lines);
-        for l in lines {
+        let lines = std::mem::take(&mut self.lines);
+        for l in &lines {
             if l.warning {
                 self.log(fmi2Status::fmi2Warning, "logStatusWarning", &l.text);
             } else {
                 self.event(&l.text);
             }
         }
+        // The buffer's memory back, for the next step's messages.
+        self.lines = lines;
+        self.lines.clear();
     }
 
     fn snapshot(&self) -> Snapshot {
@@ -1135,13 +1168,6 @@ fn not_finite(var: &Variable, v: f64) -> Error {
 
 /// The error for a value reference that is unknown or not of type `ty`.
 #[cold]
-/// True when every value is finite (one pass without a branch per value: 0 x is ±0 for a
-/// finite x and NaN for an infinite or NaN one).
-#[inline]
-fn all_finite(vals: &[f64]) -> bool {
-    vals.iter().fold(0.0, |acc, &x| acc + 0.0 * x) == 0.0
-}
-
 fn wrong_var(vr: u32, v: Option<&'static Variable>, ty: VarType) -> Error {
     match v {
         None => Error::Fmi(format!("unknown value reference {vr}")),
@@ -1211,6 +1237,42 @@ mod tests {
             assert!(!all_finite(&[1.0, bad, 2.0]), "{bad}");
             assert!(!all_finite(&[bad]), "{bad}");
         }
+    }
+
+    /// The direct read of outputs (`Model::get_finite_outputs`, the exchange's reads) gives the
+    /// bits of the checked read for every model; it is not taken, and `out` stays as it was,
+    /// for a read that is not of outputs only or while an output is not finite.
+    #[test]
+    fn the_direct_read_of_finite_outputs_matches_the_checked_read() {
+        let real = |kind: ModelKind, c: Causality| -> Vec<u32> {
+            let vars = kind.table().vars();
+            let rows = vars
+                .iter()
+                .filter(|v| v.ty == VarType::Real && v.causality == c);
+            rows.map(|v| v.vr).collect()
+        };
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for kind in ModelKind::ALL {
+            let mut m = kind.new_model();
+            m.do_step(1e-3).unwrap();
+            let outputs = real(kind, Causality::Output);
+            let mut direct = vec![f64::NAN; outputs.len()];
+            assert!(m.get_finite_outputs(&outputs, &mut direct), "{kind:?}");
+            let mut checked = vec![0.0; outputs.len()];
+            m.get_reals(&outputs, &mut checked).unwrap();
+            assert_eq!(bits(&direct), bits(&checked), "{kind:?}");
+            let param = real(kind, Causality::Parameter)[0];
+            let mut out = [f64::NAN; 2];
+            assert!(!m.get_finite_outputs(&[outputs[0], param], &mut out));
+            assert!(out.iter().all(|x| x.is_nan()), "{kind:?}: {out:?}");
+        }
+        // A MovingForce at 1e300 m/s is at x = inf after a step of 1e10 s.
+        let mut m = ModelKind::MovingForce.new_model();
+        m.set_real(crate::moving_force::VR_SPEED, 1e300).unwrap();
+        m.do_step(1e10).unwrap();
+        let mut out = [f64::NAN; 1];
+        assert!(!m.get_finite_outputs(&[crate::moving_force::VR_F], &mut out));
+        assert!(out[0].is_nan());
     }
 
     /// The fast lane of `fmi2SetReal` (`Model::set_inputs`, taken when every value, settable and

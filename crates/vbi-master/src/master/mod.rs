@@ -153,6 +153,9 @@ pub struct Master<S: CoSimSlave> {
     opts: MasterOptions,
     /// Explicit coupling on the fixed grid: the plain advance / accept path.
     fast: bool,
+    /// `fast` with nothing measured at acceptance (no energy, estimate or NEPCE): the row and
+    /// the history alone.
+    lean: bool,
     scales: Scales,
     /// The plan's values at the start of the step (rollback), when the scheme rolls back.
     snapshot: Option<PlanSnapshot>,
@@ -234,6 +237,7 @@ impl<S: CoSimSlave> Master<S> {
             grid,
             output_derivatives: opts.output_derivatives,
             fast,
+            lean: fast && energy.is_empty() && !opts.estimate && !opts.nepce,
             scales,
             snapshot,
             iteration,
@@ -453,14 +457,17 @@ impl<S: CoSimSlave> Master<S> {
         sent(&self.inputs, &self.topo, &self.history, ci)
     }
 
-    /// The local error estimate of connection `ci` for the step `iv` just taken (see
-    /// [`History::defect`]; an explicit step is measured at its ends only).
+    /// The local error estimate of connection `ci` for the step `iv` just taken (explicit: see
+    /// [`History::defect`], measured at the step's ends; converged: see
+    /// [`Master::converged_defect`]).
     #[inline]
     fn defect(&self, ci: usize, iv: &Interval) -> f64 {
         let implicit = self.opts.coupling != Coupling::Explicit;
         let yn = self.plan.source_value(ci);
-        let interior = implicit && !iv.restart;
-        self.history.defect(ci, &self.sent(ci), yn, iv.tn, interior)
+        if implicit && !iv.restart {
+            return self.converged_defect(ci, iv, yn);
+        }
+        self.history.defect(ci, &self.sent(ci), yn, iv.tn)
     }
 
     /// The largest local error estimate of the step `iv` relative to its connection's
@@ -483,7 +490,7 @@ impl<S: CoSimSlave> Master<S> {
     #[inline]
     fn accept(&mut self, iv: &Interval, iters: usize) -> Result<()> {
         // Explicit on the fixed grid with nothing measured: the row and the history alone.
-        if self.fast && self.energy.is_empty() && !self.opts.estimate && !self.opts.nepce {
+        if self.lean {
             let (plan, history, recorder, slaves) = (
                 &mut self.plan,
                 &mut self.history,
