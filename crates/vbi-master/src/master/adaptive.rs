@@ -217,6 +217,9 @@ impl<S: CoSimSlave> Master<S> {
             if let Some(it) = self.iteration.as_mut() {
                 it.clear();
             }
+            if let Some(j) = self.jacobian.as_mut() {
+                j.clear();
+            }
         }
         self.accept(&iv, a.iters)?;
         Ok(!self.done())
@@ -243,6 +246,9 @@ impl<S: CoSimSlave> Master<S> {
         }
         if let Some(it) = self.iteration.as_mut() {
             it.discard();
+        }
+        if let Some(j) = self.jacobian.as_mut() {
+            j.discard();
         }
         self.restore()
     }

@@ -98,6 +98,15 @@ pub(super) struct InterfaceJacobian {
     z: Vec<f64>,
     /// The step length `inv` was made for, while it may be reused by the next step.
     valid: Option<f64>,
+    /// The predictor: this step's extrapolated end values, the last converged step's
+    /// correction of them (its end values H(x) − E) and length, the one before (restored when
+    /// the step that replaced it is rejected), and whether this step has replaced it.
+    e0: Vec<f64>,
+    corr: Vec<f64>,
+    corr_before: Vec<f64>,
+    h_corr: f64,
+    h_before: f64,
+    ended: bool,
 }
 
 impl InterfaceJacobian {
@@ -139,7 +148,52 @@ impl InterfaceJacobian {
             z: vec![0.0; n],
             small: vec![false; topo.conns.len()],
             valid: None,
+            e0: vec![0.0; n],
+            corr: vec![0.0; n],
+            corr_before: vec![0.0; n],
+            h_corr: 0.0,
+            h_before: 0.0,
+            ended: false,
         }
+    }
+
+    /// A rejected step (adaptive): the predictor's correction before it comes back.
+    pub fn discard(&mut self) {
+        if self.ended {
+            std::mem::swap(&mut self.corr, &mut self.corr_before);
+            self.h_corr = self.h_before;
+            self.ended = false;
+        }
+    }
+
+    /// A restart: the predictor's correction is forgotten.
+    pub fn clear(&mut self) {
+        self.h_corr = 0.0;
+    }
+
+    /// The first iterate of a step of length `h`, order `p`: the extrapolated end values `e0`
+    /// plus the last converged step's correction scaled as the predictor's error, (h/h')^(p+1)
+    /// (Hamming's modifier, as the iterative schemes' `Accelerator::predict`), into `x`.
+    fn predict(&mut self, h: f64, p: usize) {
+        self.ended = false;
+        let f = match self.h_corr > 0.0 {
+            true => (h / self.h_corr).powi(p as i32 + 1),
+            false => 0.0,
+        };
+        for k in 0..self.n {
+            self.y[k] = self.e0[k] + f * self.corr[k];
+        }
+    }
+
+    /// The step of length `h` converged with the end values `x + r` (= H(x)).
+    fn end_step(&mut self, h: f64) {
+        std::mem::swap(&mut self.corr, &mut self.corr_before);
+        self.h_before = self.h_corr;
+        for k in 0..self.n {
+            self.corr[k] = self.z[k] + self.r[k] - self.e0[k];
+        }
+        self.h_corr = h;
+        self.ended = true;
     }
 
     /// True when the inverse of an earlier step fits a step of length `h`.
@@ -341,7 +395,20 @@ impl<S: CoSimSlave> Master<S> {
         }
         let rtol = self.opts.iteration.rtol;
         for (k, &ci) in jac.unknowns.iter().enumerate() {
-            self.guess[ci] = self.history.extrapolation(ci).value(h);
+            jac.e0[k] = self.history.extrapolation(ci).value(h);
+        }
+        // Adaptive steps are sized so that the plain predictor is off by about the tolerance of
+        // the error estimate, ten times the iterations': the corrected predictor makes most
+        // first sweeps converge (wheel, --tol 1e-4: 1.62 evaluations per step instead of 1.88;
+        // seed 1.01 instead of 1.76). On a fixed grid the first sweep on the span misses the
+        // tolerance either way, and the smaller first residual teaches the secant pairs less
+        // (wheel, 2 ms: 1.32 evaluations per step with it, 1.25 without).
+        match self.clock.is_some() {
+            true => jac.predict(h, self.opts.extrapolation),
+            false => jac.y.copy_from_slice(&jac.e0),
+        }
+        for (k, &ci) in jac.unknowns.iter().enumerate() {
+            self.guess[ci] = jac.y[k];
             jac.wt[k] = self.scales.weight(ci, rtol, self.guess[ci]);
         }
         self.source = Source::Guess;
@@ -380,6 +447,11 @@ impl<S: CoSimSlave> Master<S> {
         }
         if !a.converged {
             jac.valid = None;
+        } else {
+            for (k, &ci) in jac.unknowns.iter().enumerate() {
+                jac.z[k] = self.guess[ci];
+            }
+            jac.end_step(h);
         }
         self.source = Source::Predicted;
         if a.converged {
