@@ -30,10 +30,12 @@
 //! is inexact. The inverse (I − G)⁻¹ is kept over the steps of the same length and corrected by
 //! the secant pairs (δ, Δr) of the last corrections ([`super::secant`]: a multi-secant update
 //! with the sensitivities as its prior), which learn what the constant-shift sensitivities miss:
-//! on the wheel's linear contact, after a few steps, one correction lands within tolerance. The
-//! sensitivities are asked for again (and the pairs of earlier steps forgotten) when the step
-//! length changed, when a correction made the residual grow (a contact that switched) or when
-//! a secant-corrected one did not halve it. Where a slave is not linear (a contact that opens)
+//! on the wheel's linear contact, after a few steps, one correction lands within tolerance.
+//! Adaptive runs move between the rungs of the clock's ladder; the prior of each length (inverse
+//! and pairs) is kept for the [`RUNGS_KEPT`] lengths used last, so the sensitivities are asked
+//! for once per length visited. They are asked for again (and the pairs of earlier steps
+//! forgotten) at a length none is kept for, when a correction made the residual grow (a contact
+//! that switched) or when a secant-corrected one did not halve it. Where a slave is not linear (a contact that opens)
 //! the same quasi-Newton iteration reduces the residual that remains: the pairs of the step
 //! itself are kept across a refresh, since the newest sensitivities see one side of the switch
 //! only (a wheel in the air responds to nothing) and Newton on them alone can drift away. A step across a restart time is explicit (the step loop's rule), so the unknowns
@@ -60,6 +62,65 @@ const PAIR_MIN_REL: f64 = 1e-9;
 /// A correction by the secant-corrected inverse that leaves more than this fraction of the
 /// residual asks for the sensitivities again.
 const STALL: f64 = 0.5;
+
+/// Step lengths whose prior (the inverse and its secant pairs) is kept besides the current
+/// one: four octaves of the adaptive clock's ladder (8 rungs per octave). The RailCar's
+/// adaptive run (`--tol 1e-4`) visits 52 lengths over 15 octaves; keeping 8 / 16 / 32 / 64
+/// priors it asks for 2448 / 1212 / 864 / 708 directional derivatives (8772 asking at every
+/// change of length); the wheel, 17 lengths, 72 from 16 on.
+const RUNGS_KEPT: usize = 32;
+
+/// The priors of the step lengths visited last, least recently used first out: the inverse of
+/// I − G made for a step length and the secant pairs that correct it. Switching swaps the
+/// current prior with a kept one, so nothing allocates after [`Rungs::new`].
+#[derive(Clone, Debug)]
+struct Rungs {
+    /// Per slot: its step length (None: empty), when it was last used, its prior.
+    h: Vec<Option<f64>>,
+    used: Vec<u64>,
+    inv: Vec<Vec<f64>>,
+    secant: Vec<Secant>,
+    clock: u64,
+}
+
+impl Rungs {
+    fn new(n: usize) -> Self {
+        Rungs {
+            h: vec![None; RUNGS_KEPT],
+            used: vec![0; RUNGS_KEPT],
+            inv: vec![vec![0.0; n * n]; RUNGS_KEPT],
+            secant: vec![Secant::new(n); RUNGS_KEPT],
+            clock: 0,
+        }
+    }
+
+    /// The slot of step length `h`, if kept.
+    fn find(&self, h: f64) -> Option<usize> {
+        (self.h.iter()).position(|&x| matches!(x, Some(h0) if same_length(h, h0)))
+    }
+
+    /// The slot to take a new prior: an empty one, else the least recently used.
+    fn free(&self) -> usize {
+        (self.h.iter().position(Option::is_none))
+            .or_else(|| (0..RUNGS_KEPT).min_by_key(|&i| self.used[i]))
+            .unwrap_or(0)
+    }
+
+    /// Exchanges slot `i` with the prior (`inv`, `secant`) of step length `h` (None: nothing
+    /// worth keeping).
+    fn swap(&mut self, i: usize, h: Option<f64>, inv: &mut Vec<f64>, secant: &mut Secant) {
+        self.clock += 1;
+        std::mem::swap(&mut self.inv[i], inv);
+        std::mem::swap(&mut self.secant[i], secant);
+        self.h[i] = h;
+        self.used[i] = self.clock;
+    }
+}
+
+/// True when the step lengths `h` and `h0` are the same (to round-off: a rung of the ladder).
+fn same_length(h: f64, h0: f64) -> bool {
+    (h - h0).abs() <= 1e-9 * h0
+}
 
 #[derive(Clone, Debug)]
 pub(super) struct InterfaceJacobian {
@@ -98,6 +159,8 @@ pub(super) struct InterfaceJacobian {
     z: Vec<f64>,
     /// The step length `inv` was made for, while it may be reused by the next step.
     valid: Option<f64>,
+    /// The priors of other step lengths, kept for when the adaptive clock comes back to them.
+    rungs: Rungs,
     /// The predictor: this step's extrapolated end values, the last converged step's
     /// correction of them (its end values H(x) − E) and length, the one before (restored when
     /// the step that replaced it is rejected), and whether this step has replaced it.
@@ -148,6 +211,7 @@ impl InterfaceJacobian {
             z: vec![0.0; n],
             small: vec![false; topo.conns.len()],
             valid: None,
+            rungs: Rungs::new(n),
             e0: vec![0.0; n],
             corr: vec![0.0; n],
             corr_before: vec![0.0; n],
@@ -196,9 +260,30 @@ impl InterfaceJacobian {
         self.ended = true;
     }
 
-    /// True when the inverse of an earlier step fits a step of length `h`.
-    fn reusable(&self, h: f64) -> bool {
-        matches!(self.valid, Some(h0) if (h - h0).abs() <= 1e-9 * h0)
+    /// Makes the prior of step length `h` the current one, if one is kept (the current one
+    /// goes to the kept ones); true when there is one, false when the sensitivities must be
+    /// asked for.
+    fn select(&mut self, h: f64) -> bool {
+        if matches!(self.valid, Some(h0) if same_length(h, h0)) {
+            return true;
+        }
+        let found = self.rungs.find(h);
+        let slot = found.unwrap_or_else(|| self.rungs.free());
+        (self.rungs).swap(slot, self.valid, &mut self.inv, &mut self.secant);
+        self.valid = found.map(|_| h);
+        if found.is_none() {
+            self.secant.keep_newest(0);
+        }
+        found.is_some()
+    }
+
+    /// The prior of step length `h` (current or kept) is of no use any more (a step that did
+    /// not converge with it).
+    fn forget(&mut self, h: f64) {
+        self.valid = None;
+        if let Some(i) = self.rungs.find(h) {
+            self.rungs.h[i] = None;
+        }
     }
 
     /// True when output slot `o` of component `c` responds to none of the inputs asked for.
@@ -416,7 +501,7 @@ impl<S: CoSimSlave> Master<S> {
         let mut a = self.interface_residual(jac, iv, 1);
         // The inverse of the last step, corrected by the secant pairs, while the step length
         // stays: the sensitivities move little from step to step.
-        let mut refresh = !jac.reusable(h);
+        let mut refresh = !jac.select(h);
         let mut fresh_pairs = 0;
         while !a.converged && a.iters < max_iter {
             if refresh {
@@ -446,7 +531,7 @@ impl<S: CoSimSlave> Master<S> {
             }
         }
         if !a.converged {
-            jac.valid = None;
+            jac.forget(h);
         } else {
             for (k, &ci) in jac.unknowns.iter().enumerate() {
                 jac.z[k] = self.guess[ci];

@@ -740,3 +740,53 @@ fn the_energy_residual_shrinks_with_the_coupling_error_and_nepce_takes_it_back()
     let rn = residual(0.02, Coupling::Explicit, 0, true);
     assert!(rn < 0.2 * r1, "explicit {r1}, with NEPCE {rn}");
 }
+
+#[test]
+fn the_adaptive_jacobian_scheme_asks_for_the_sensitivities_once_per_step_length() {
+    // The adaptive clock moves between the rungs of its ladder as the transient rings down;
+    // the prior of each length (inverse and secant pairs) is kept, so the sensitivities are
+    // asked for at most once per length visited (accepted, or tried and rejected), not at
+    // every change of length. Measured: 782 steps, 13 rejected, 46 lengths, 128 changes of
+    // length; 147 derivatives (49 evaluations) under Jacobi and Gauss–Seidel, where asking at
+    // every change took 402 (Jacobi), for the same error (4.39e-6 either way).
+    let p = transient();
+    let (t_end, tol) = (10.0, 1e-4);
+    for (alg, order) in [
+        (Algorithm::Jacobi, vec![]),
+        (Algorithm::GaussSeidel, vec![0, 1]),
+    ] {
+        let mut o = opts(Coupling::Jacobian, alg, 2, order);
+        o.iteration.rtol = 1e-10;
+        o.iteration.nominal = vec![10.0, 0.5, 2.0];
+        o.adaptive = Some(AdaptiveOptions::new(tol, 0.01));
+        let mut m = master(&p, 0.01, t_end, o).unwrap();
+        m.run().unwrap();
+        let (e, s) = (error(&p, &m), m.stats());
+        assert!(e <= 3.0 * tol * 0.5, "{alg:?}: error {e:e}, {s:?}");
+        let h: Vec<f64> = m.times().windows(2).map(|w| w[1] - w[0]).collect();
+        let mut lengths: Vec<f64> = Vec::new();
+        for &x in &h {
+            if !lengths.iter().any(|&l| (x - l).abs() <= 1e-9 * l) {
+                lengths.push(x);
+            }
+        }
+        let changes = h
+            .windows(2)
+            .filter(|w| (w[1] - w[0]).abs() > 1e-9 * w[0])
+            .count();
+        // Derivatives per evaluation: every input an unknown reaches (Jacobi 3, Gauss–Seidel
+        // with A first: A's force and B's two inputs, at most 3).
+        let per = 3;
+        let visited = lengths.len() + s.rejected;
+        assert!(
+            s.derivatives <= per * visited,
+            "{alg:?}: {} derivatives, {} lengths visited, {s:?}",
+            s.derivatives,
+            visited
+        );
+        assert!(
+            visited < changes,
+            "{alg:?}: the lengths should repeat ({visited} visited, {changes} changes)"
+        );
+    }
+}
