@@ -246,25 +246,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if a.plot.is_some() {
         check_plot_columns(&setup.spec)?;
     }
-    let mut opts = MasterOptions {
-        algorithm: a.algorithm.unwrap_or(a.coupling.default_algorithm()).into(),
-        extrapolation: a
-            .extrapolation
-            .map_or(a.coupling.default_order(), usize::from),
-        output_derivatives: a.output_derivatives,
-        ..Default::default()
-    };
-    let case = setup.case.as_ref().ok();
-    let case_kind = case.map_or(kind, |c| c.kind);
-    let spec_sc = case.map(|c| &c.scenario);
-    (a.coupling).apply(
-        &mut opts,
-        &setup.spec,
-        spec_sc,
-        case_kind,
-        grid.dt,
-        a.no_compare,
-    )?;
+    let opts = master_options(&a, &setup, kind, grid.dt)?;
     print_header(&setup, &opts, &grid);
     for n in setup
         .notes
@@ -308,6 +290,29 @@ pub fn run(a: CosimArgs) -> Result<()> {
         println!("wrote {} ({rows} rows)", p.display());
     }
     Ok(())
+}
+
+/// The master's options of the flags: the algorithm and extrapolation (each coupling scheme's
+/// defaults), then the coupling scheme's own flags checked against the system.
+fn master_options(
+    a: &CosimArgs,
+    setup: &Setup,
+    kind: VehicleKind,
+    dt: f64,
+) -> Result<MasterOptions> {
+    let mut opts = MasterOptions {
+        algorithm: a.algorithm.unwrap_or(a.coupling.default_algorithm()).into(),
+        extrapolation: a
+            .extrapolation
+            .map_or(a.coupling.default_order(), usize::from),
+        output_derivatives: a.output_derivatives,
+        ..Default::default()
+    };
+    let case = setup.case.as_ref().ok();
+    let case_kind = case.map_or(kind, |c| c.kind);
+    let spec_sc = case.map(|c| &c.scenario);
+    (a.coupling).apply(&mut opts, &setup.spec, spec_sc, case_kind, dt, a.no_compare)?;
+    Ok(opts)
 }
 
 /// The physical summary of a run with a monolithic counterpart (as `vbi simulate` prints it),
