@@ -36,6 +36,8 @@ pub struct CosimResult {
     pub energy: Vec<(String, BondEnergy)>,
     /// The FMUs' warnings (`[instance] message`, a loss of wheel–rail contact), in order.
     pub warnings: Vec<String>,
+    /// Messages the FMUs logged in coupling attempts the master rolled back (not in `warnings`).
+    pub discarded_messages: u64,
     /// The losses of contact each component with a wheel reported at the end (its outputs
     /// `lift_off_count` and `airborne_time`).
     pub contact_losses: Vec<WheelReport>,
@@ -157,7 +159,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         })
         .collect();
     let stats = m.stats();
-    let mut warnings = Vec::new();
+    let (mut warnings, mut discarded_messages) = (Vec::new(), 0);
     let mut contact_losses = Vec::new();
     for s in m.slaves_mut() {
         if s.description().variable("lift_off_count").is_some() {
@@ -174,6 +176,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
                 .filter(|r| r.category == "logStatusWarning")
                 .map(|r| format!("[{}] {}", r.instance, r.message)),
         );
+        discarded_messages += s.discarded_log_records();
     }
     Ok(CosimResult {
         grid,
@@ -185,6 +188,7 @@ pub fn run_system(spec: &SystemSpec, grid: Grid, opts: &MasterOptions) -> Result
         stats,
         energy,
         warnings,
+        discarded_messages,
         contact_losses,
     })
 }

@@ -299,6 +299,40 @@ fn cosim_says_when_its_lift_offs_are_the_couplings_instability() {
     assert!(!stderr.contains("instability"), "{stderr}");
 }
 
+#[test]
+fn lift_offs_of_rolled_back_iterations_are_not_reported_as_the_runs() {
+    // IQN-ILS at 2 ms: some trial iterations lift a wheelset off (the RailCar FMU logs a
+    // warning each time), the converged steps keep contact. Those warnings went with the
+    // rolled-back attempts; printing them contradicted the summary's "every wheelset stays on
+    // the rail". The explicit run's lift-offs are the run's own and stay reported.
+    let d = fmus().to_str().unwrap();
+    let base = [
+        "cosim",
+        "--vehicle",
+        "railcar",
+        "--fmu-dir",
+        d,
+        "--macro-step",
+        "0.002",
+    ];
+    let out = vbi(&[&base[..], &["--coupling", "iqn-ils"]].concat());
+    let stdout = ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stdout.contains("every wheelset stays on the rail"),
+        "{stdout}"
+    );
+    assert!(!stderr.contains("lost contact"), "{stderr}");
+    assert!(
+        stdout.contains("logged in coupling attempts that were rolled back"),
+        "{stdout}"
+    );
+    let out = vbi(&base);
+    ok(&out);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("lost contact with the rail"), "{stderr}");
+}
+
 /// `examples/railcar_system.json` with its FMUs taken from `dir`.
 fn example_system(dir: &Path) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));

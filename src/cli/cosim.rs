@@ -269,7 +269,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         print_run_summary(&res, &ts, c);
     }
-    print_fmu_warnings(&res.warnings);
+    print_fmu_warnings(&res.warnings, res.discarded_messages);
     let reference = if a.no_compare {
         None
     } else {
@@ -409,13 +409,21 @@ fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid
 }
 
 /// Prints the FMUs' warnings, the first few of them (a loss of contact is one).
-pub fn print_fmu_warnings(w: &[String]) {
+/// The FMUs' warnings of the run (the first few), and how many messages went with rolled-back
+/// coupling attempts.
+pub fn print_fmu_warnings(w: &[String], discarded: u64) {
     const SHOWN: usize = 5;
     for line in w.iter().take(SHOWN) {
         eprintln!("warning: FMU {line}");
     }
     if w.len() > SHOWN {
         eprintln!("warning: ... and {} more FMU warnings", w.len() - SHOWN);
+    }
+    if discarded > 0 {
+        println!(
+            "  note: {discarded} FMU message(s) logged in coupling attempts that were rolled \
+             back are not shown (they describe trial steps, not the run)"
+        );
     }
 }
 

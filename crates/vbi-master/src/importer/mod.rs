@@ -263,8 +263,36 @@ impl std::fmt::Display for LogRecord {
 const MAX_LOG_RECORDS: usize = 10_000;
 
 struct LogCtx {
-    records: Mutex<Vec<LogRecord>>,
+    book: Mutex<LogBook>,
     echo: bool,
+}
+
+/// The messages an instance logged: the newest [`MAX_LOG_RECORDS`], how many arrived in all,
+/// and how many were dropped with the rolled-back attempts that logged them.
+#[derive(Default)]
+struct LogBook {
+    records: Vec<LogRecord>,
+    pushed: u64,
+    discarded: u64,
+}
+
+impl LogBook {
+    fn push(&mut self, rec: LogRecord) {
+        if self.records.len() >= MAX_LOG_RECORDS {
+            self.records.remove(0);
+        }
+        self.records.push(rec);
+        self.pushed += 1;
+    }
+
+    /// Forgets the messages that arrived after `mark` (a value of `pushed`).
+    fn rewind(&mut self, mark: u64) {
+        let n = self.pushed.saturating_sub(mark);
+        let keep = self.records.len().saturating_sub(n as usize);
+        self.records.truncate(keep);
+        self.pushed = mark.min(self.pushed);
+        self.discarded += n;
+    }
 }
 
 fn lossy(p: *const c_char) -> String {
@@ -299,11 +327,8 @@ unsafe extern "C" fn log_sink(
         if ctx.echo {
             eprintln!("{rec}");
         }
-        if let Ok(mut v) = ctx.records.lock() {
-            if v.len() >= MAX_LOG_RECORDS {
-                v.remove(0);
-            }
-            v.push(rec);
+        if let Ok(mut book) = ctx.book.lock() {
+            book.push(rec);
         }
     });
 }
@@ -332,6 +357,8 @@ pub struct Instance {
     steps: u64,
     /// The state saved for rollback ([`Instance::save_rollback`]), reused from step to step.
     rollback: Option<FmuState>,
+    /// The log's `pushed` count when the rollback state was saved.
+    rollback_mark: u64,
     // The FMU may keep pointers to these until fmi2FreeInstance: boxed so they never move.
     _callbacks: Box<Fmi2CallbackFunctions>,
     _env: Box<LogEnv>,
@@ -355,7 +382,7 @@ impl Instance {
         let guid = CString::new(fmu.description().guid.as_str())
             .map_err(|_| Error::Fmi("GUID contains NUL".into()))?;
         let log = Box::new(LogCtx {
-            records: Mutex::new(Vec::new()),
+            book: Mutex::new(LogBook::default()),
             echo: opts.echo_log,
         });
         let mut env = Box::new(LogEnv {
@@ -394,6 +421,7 @@ impl Instance {
             calls: 0,
             steps: 0,
             rollback: None,
+            rollback_mark: 0,
             _callbacks: callbacks,
             _env: env,
             log,
@@ -425,17 +453,26 @@ impl Instance {
         self.fmu.description()
     }
 
-    /// A copy of the messages the FMU logged so far.
+    /// A copy of the messages the FMU logged so far (without those of rolled-back attempts:
+    /// see [`Instance::restore_rollback`]).
     pub fn log_records(&self) -> Vec<LogRecord> {
-        self.log
-            .records
-            .lock()
-            .map(|v| v.clone())
+        (self.log.book.lock())
+            .map(|b| b.records.clone())
             .unwrap_or_default()
     }
 
+    /// Messages the FMU logged in attempts that were rolled back (not in
+    /// [`Instance::log_records`]).
+    pub fn discarded_log_records(&self) -> u64 {
+        self.log.book.lock().map_or(0, |b| b.discarded)
+    }
+
+    fn log_mark(&self) -> u64 {
+        self.log.book.lock().map_or(0, |b| b.pushed)
+    }
+
     fn last_log_suffix(&self) -> String {
-        match self.log.records.lock().ok().and_then(|v| v.last().cloned()) {
+        match (self.log.book.lock().ok()).and_then(|b| b.records.last().cloned()) {
             Some(r) => format!(" (FMU log: {}: {})", r.category, r.message),
             None => String::new(),
         }
@@ -603,21 +640,22 @@ impl Instance {
     /// Saves the FMU state for a rollback (fmi2GetFMUstate into the one state this instance
     /// keeps for it, so the FMU allocates it only the first time).
     pub fn save_rollback(&mut self) -> Result<()> {
-        match self.rollback.take() {
-            None => {
-                let st = self.get_state()?;
-                self.rollback = Some(st);
-                Ok(())
-            }
+        let r = match self.rollback.take() {
+            None => self.get_state().map(|st| self.rollback = Some(st)),
             Some(mut st) => {
                 let r = self.update_state(&mut st);
                 self.rollback = Some(st);
                 r
             }
-        }
+        };
+        self.rollback_mark = self.log_mark();
+        r
     }
 
-    /// Restores the state of the last [`Instance::save_rollback`] (fmi2SetFMUstate).
+    /// Restores the state of the last [`Instance::save_rollback`] (fmi2SetFMUstate). The messages
+    /// the FMU logged since then go with the attempt that logged them: they are dropped from
+    /// [`Instance::log_records`] and counted in [`Instance::discarded_log_records`] (a lift-off
+    /// warning of an iteration the master discarded did not happen in the run).
     pub fn restore_rollback(&mut self) -> Result<()> {
         match self.rollback.take() {
             None => Err(Error::Fmi(format!(
@@ -627,6 +665,11 @@ impl Instance {
             Some(st) => {
                 let r = self.set_state(&st);
                 self.rollback = Some(st);
+                if r.is_ok() {
+                    if let Ok(mut book) = self.log.book.lock() {
+                        book.rewind(self.rollback_mark);
+                    }
+                }
                 r
             }
         }
@@ -922,4 +965,42 @@ impl Drop for Instance {
 #[cold]
 fn length_mismatch(call: &str, a: usize, b: usize) -> Error {
     Error::Fmi(format!("{call}: {a} value references but {b} values"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(n: usize) -> LogRecord {
+        LogRecord {
+            instance: "i".into(),
+            status: "fmi2Warning".into(),
+            category: "logStatusWarning".into(),
+            message: format!("m{n}"),
+        }
+    }
+
+    #[test]
+    fn a_rewind_drops_the_messages_of_the_rolled_back_attempt() {
+        let mut b = LogBook::default();
+        b.push(record(0));
+        let mark = b.pushed;
+        b.push(record(1));
+        b.push(record(2));
+        b.rewind(mark);
+        assert_eq!(b.records.len(), 1);
+        assert_eq!(b.records[0].message, "m0");
+        assert_eq!((b.pushed, b.discarded), (1, 2));
+        // Nothing new since the mark: nothing dropped.
+        b.rewind(mark);
+        assert_eq!((b.records.len(), b.discarded), (1, 2));
+        // An attempt that logged more than the book keeps empties it, no more.
+        for n in 0..MAX_LOG_RECORDS + 5 {
+            b.push(record(n));
+        }
+        b.rewind(mark);
+        assert!(b.records.is_empty());
+        assert_eq!(b.pushed, mark);
+        assert_eq!(b.discarded, 2 + MAX_LOG_RECORDS as u64 + 5);
+    }
 }
