@@ -273,7 +273,7 @@ fn an_explicit_result_far_from_the_monolithic_one_is_warned_about() {
     ok(&explicit);
     let err = String::from_utf8_lossy(&explicit.stderr);
     assert!(
-        err.contains("off the monolithic solution") && err.contains("--coupling iqn-ils"),
+        err.contains("off the monolithic solution") && err.contains("--coupling jacobian"),
         "{err}"
     );
     let iqn = [

@@ -479,7 +479,7 @@ fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::T
         eprintln!(
             "warning: the co-simulation is {:.1} % off the monolithic solution (w_mid, u over their \
              peaks): this macro step does not resolve the coupling; for the stiff wheel-rail contact \
-             take --coupling iqn-ils (or iterative, jacobian) or a shorter --macro-step (README: \
+             take --coupling jacobian (or iqn-ils, iterative) or a shorter --macro-step (README: \
              implicit coupling for the stiff contact)",
             100.0 * cmp.rel()
         );
@@ -510,7 +510,7 @@ fn spurious_lift_offs(
         format!(
             "the monolithic RailCar keeps contact throughout, so the co-simulation's {n} lift-offs are \
              the coupling's instability (the stiff wheel-rail contact, sqrt(k_h/M_w) = {f:.0} Hz): take \
-             --coupling iqn-ils, a shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
+             --coupling jacobian (or iqn-ils), a shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
         )
     })
 }
