@@ -246,25 +246,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if a.plot.is_some() {
         check_plot_columns(&setup.spec)?;
     }
-    let mut opts = MasterOptions {
-        algorithm: a.algorithm.unwrap_or(a.coupling.default_algorithm()).into(),
-        extrapolation: a
-            .extrapolation
-            .map_or(a.coupling.default_order(), usize::from),
-        output_derivatives: a.output_derivatives,
-        ..Default::default()
-    };
-    let case = setup.case.as_ref().ok();
-    let case_kind = case.map_or(kind, |c| c.kind);
-    let spec_sc = case.map(|c| &c.scenario);
-    (a.coupling).apply(
-        &mut opts,
-        &setup.spec,
-        spec_sc,
-        case_kind,
-        grid.dt,
-        a.no_compare,
-    )?;
+    let opts = master_options(&a, &setup, kind, grid.dt)?;
     print_header(&setup, &opts, &grid);
     for n in setup
         .notes
@@ -287,7 +269,7 @@ pub fn run(a: CosimArgs) -> Result<()> {
     if let (Some(ts), Ok(c)) = (res.time_series(), &setup.case) {
         print_run_summary(&res, &ts, c);
     }
-    print_fmu_warnings(&res.warnings);
+    print_fmu_warnings(&res.warnings, res.discarded_messages);
     let reference = if a.no_compare {
         None
     } else {
@@ -308,6 +290,29 @@ pub fn run(a: CosimArgs) -> Result<()> {
         println!("wrote {} ({rows} rows)", p.display());
     }
     Ok(())
+}
+
+/// The master's options of the flags: the algorithm and extrapolation (each coupling scheme's
+/// defaults), then the coupling scheme's own flags checked against the system.
+fn master_options(
+    a: &CosimArgs,
+    setup: &Setup,
+    kind: VehicleKind,
+    dt: f64,
+) -> Result<MasterOptions> {
+    let mut opts = MasterOptions {
+        algorithm: a.algorithm.unwrap_or(a.coupling.default_algorithm()).into(),
+        extrapolation: a
+            .extrapolation
+            .map_or(a.coupling.default_order(), usize::from),
+        output_derivatives: a.output_derivatives,
+        ..Default::default()
+    };
+    let case = setup.case.as_ref().ok();
+    let case_kind = case.map_or(kind, |c| c.kind);
+    let spec_sc = case.map(|c| &c.scenario);
+    (a.coupling).apply(&mut opts, &setup.spec, spec_sc, case_kind, dt, a.no_compare)?;
+    Ok(opts)
 }
 
 /// The physical summary of a run with a monolithic counterpart (as `vbi simulate` prints it),
@@ -404,13 +409,21 @@ fn print_header(setup: &Setup, opts: &MasterOptions, grid: &crate::solvers::Grid
 }
 
 /// Prints the FMUs' warnings, the first few of them (a loss of contact is one).
-pub fn print_fmu_warnings(w: &[String]) {
+/// The FMUs' warnings of the run (the first few), and how many messages went with rolled-back
+/// coupling attempts.
+pub fn print_fmu_warnings(w: &[String], discarded: u64) {
     const SHOWN: usize = 5;
     for line in w.iter().take(SHOWN) {
         eprintln!("warning: FMU {line}");
     }
     if w.len() > SHOWN {
         eprintln!("warning: ... and {} more FMU warnings", w.len() - SHOWN);
+    }
+    if discarded > 0 {
+        println!(
+            "  note: {discarded} FMU message(s) logged in coupling attempts that were rolled \
+             back are not shown (they describe trial steps, not the run)"
+        );
     }
 }
 
@@ -466,7 +479,7 @@ fn compare(res: &CosimResult, setup: &Setup) -> Result<Option<crate::simulate::T
         eprintln!(
             "warning: the co-simulation is {:.1} % off the monolithic solution (w_mid, u over their \
              peaks): this macro step does not resolve the coupling; for the stiff wheel-rail contact \
-             take --coupling iqn-ils (or iterative, jacobian) or a shorter --macro-step (README: \
+             take --coupling jacobian (or iqn-ils, iterative) or a shorter --macro-step (README: \
              implicit coupling for the stiff contact)",
             100.0 * cmp.rel()
         );
@@ -497,7 +510,7 @@ fn spurious_lift_offs(
         format!(
             "the monolithic RailCar keeps contact throughout, so the co-simulation's {n} lift-offs are \
              the coupling's instability (the stiff wheel-rail contact, sqrt(k_h/M_w) = {f:.0} Hz): take \
-             --coupling iqn-ils, a shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
+             --coupling jacobian (or iqn-ils), a shorter --macro-step or --algorithm gauss-seidel (README: the largest stable H of each scheme)"
         )
     })
 }
