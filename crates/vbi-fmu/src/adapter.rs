@@ -516,6 +516,25 @@ impl<G: Glue> TableModel<G> {
         }
     }
 
+    /// Parameters of a snapshot other than the current ones, each checked: (Reals, Integers).
+    fn checked_params(&self, reals: &[f64], ints: &[i64]) -> Result<(Vec<f64>, Vec<i32>)> {
+        let l = &self.layout;
+        let mut out = Vec::with_capacity(ints.len());
+        for (v, &i) in l.ints.iter().zip(ints) {
+            let i = i32::try_from(i).map_err(|_| {
+                Error::Fmi(
+                    "FMU state does not fit this model: Integer parameter out of range".into(),
+                )
+            })?;
+            self.check_param(v, i as f64)?;
+            out.push(i);
+        }
+        for (v, &x) in l.reals.iter().zip(reals) {
+            self.check_param(v, x)?;
+        }
+        Ok((reals.to_vec(), out))
+    }
+
     /// Rebuilds the physics after a parameter change; a broken rule between parameters is kept
     /// as the conflict (reported when initialization ends or a step is asked for).
     fn rebuild(&mut self) -> Result<()> {
@@ -881,12 +900,12 @@ impl<G: Glue> Model for TableModel<G> {
         reals.push(self.t);
         reals.extend_from_slice(&self.reals);
         for i in &self.inputs {
-            i.pack(reals);
+            reals.extend_from_slice(&i.packed());
         }
         // The last step (for the directional derivatives): stepped, t, h, its inputs.
         reals.extend([f64::from(u8::from(self.stepped)), self.last.t, self.last.h]);
         for i in &self.last.inputs {
-            i.pack(reals);
+            reals.extend_from_slice(&i.packed());
         }
         self.glue.state(reals);
         s.ints.clear();
@@ -901,22 +920,20 @@ impl<G: Glue> Model for TableModel<G> {
         }
         let mut pos = 0;
         let t = take(&s.reals, &mut pos, 1)?[0];
-        let reals = take(&s.reals, &mut pos, l.reals.len())?.to_vec();
-        let mut ints = Vec::with_capacity(s.ints.len());
-        for (v, &i) in l.ints.iter().zip(&s.ints) {
-            let i = i32::try_from(i).map_err(|_| bad("Integer parameter out of range"))?;
-            self.check_param(v, i as f64)?;
-            ints.push(i);
-        }
-        for (v, &x) in l.reals.iter().zip(&reals) {
-            self.check_param(v, x)?;
-        }
-        let unpack = |pos: &mut usize| -> Result<Vec<InputPoly>> {
-            (0..l.inputs.len())
-                .map(|_| InputPoly::unpack(take(&s.reals, pos, InputPoly::PACKED)?))
-                .collect()
+        let reals = take(&s.reals, &mut pos, l.reals.len())?;
+        // The same parameters as now (a rollback to a state of this run): valid, the same
+        // physics (its caches kept), nothing to check or rebuild.
+        let bits = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        let same_ints = (s.ints.iter().zip(&self.ints)).all(|(&a, &b)| a == i64::from(b));
+        let same = self.conflict.is_none() && bits(reals, &self.reals) && same_ints;
+        let params = match same {
+            true => None,
+            false => Some(self.checked_params(reals, &s.ints)?),
         };
-        let inputs = unpack(&mut pos)?;
+        let inputs_at = pos;
+        for _ in 0..l.inputs.len() {
+            InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
+        }
         let [stepped, last_t, last_h] = take(&s.reals, &mut pos, 3)? else {
             return Err(bad("no last step"));
         };
@@ -924,33 +941,35 @@ impl<G: Glue> Model for TableModel<G> {
         if !(stepped == 0.0 || stepped == 1.0) || !last_t.is_finite() || !last_h.is_finite() {
             return Err(bad("corrupt last step"));
         }
-        let last_inputs = unpack(&mut pos)?;
+        let last_at = pos;
+        for _ in 0..l.inputs.len() {
+            InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
+        }
         if !t.is_finite() {
             return Err(bad("non-finite time"));
         }
-        let bits = |a: &[f64], b: &[f64]| {
-            a.iter()
-                .map(|x| x.to_bits())
-                .eq(b.iter().map(|x| x.to_bits()))
-        };
-        if self.conflict.is_none() && bits(&reals, &self.reals) && ints == self.ints {
-            // The same parameters: the same physics (its caches kept); only its state changes.
-            self.glue.set_state(&s.reals[pos..])?;
-        } else {
-            let mut glue = G::build(&Params {
-                layout: l,
-                reals: &reals,
-                ints: &ints,
-            })?;
-            glue.set_state(&s.reals[pos..])?;
-            self.glue = glue;
+        match params {
+            None => self.glue.set_state(&s.reals[pos..])?,
+            Some((reals, ints)) => {
+                let mut glue = G::build(&Params {
+                    layout: l,
+                    reals: &reals,
+                    ints: &ints,
+                })?;
+                glue.set_state(&s.reals[pos..])?;
+                (self.glue, self.reals, self.ints) = (glue, reals, ints);
+            }
         }
-        (self.reals, self.ints, self.inputs, self.t) = (reals, ints, inputs, t);
-        self.last = StepRecord {
-            t: last_t,
-            h: last_h,
-            inputs: last_inputs,
+        // Checked above: the inputs unpack (into the buffers they had: no allocation).
+        let unpack = |at: usize, out: &mut [InputPoly]| {
+            let packed = s.reals[at..].chunks_exact(InputPoly::PACKED);
+            for (o, r) in out.iter_mut().zip(packed) {
+                *o = InputPoly::unpack(r).unwrap_or(*o);
+            }
         };
+        unpack(inputs_at, &mut self.inputs);
+        unpack(last_at, &mut self.last.inputs);
+        (self.t, self.last.t, self.last.h) = (t, last_t, last_h);
         self.stepped = stepped == 1.0;
         self.conflict = None;
         self.cache.get_mut().forget();

@@ -103,11 +103,19 @@ impl InputPoly {
     }
     /// Packs into [`InputPoly::PACKED`] reals; an absent derivative is NaN (a set derivative is
     /// always finite).
+    #[inline]
     pub fn pack(&self, out: &mut Vec<f64>) {
-        out.push(self.value);
-        out.push(self.d1().unwrap_or(f64::NAN));
-        out.push(self.d2().unwrap_or(f64::NAN));
-        out.push(if self.fresh { 1.0 } else { 0.0 });
+        out.extend_from_slice(&self.packed());
+    }
+    /// The [`InputPoly::PACKED`] reals of [`InputPoly::pack`] (one copy into the snapshot).
+    #[inline]
+    pub fn packed(&self) -> [f64; Self::PACKED] {
+        [
+            self.value,
+            self.d1().unwrap_or(f64::NAN),
+            self.d2().unwrap_or(f64::NAN),
+            if self.fresh { 1.0 } else { 0.0 },
+        ]
     }
     pub fn unpack(r: &[f64]) -> Result<Self> {
         if r.len() != Self::PACKED || !r[0].is_finite() || !(r[3] == 0.0 || r[3] == 1.0) {
