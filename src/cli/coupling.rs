@@ -182,7 +182,7 @@ impl CouplingArgs {
 
     /// Puts the scheme into `opts` for `spec` (its power bonds and, with the scenario `sc` of
     /// its monolithic counterpart, its connections' nominal magnitudes); `h0` is the macro step.
-    /// With `diagnostics_off` (--no-compare) the explicit fixed-step path tracks neither its
+    /// With `diagnostics_off` (--no-compare) a fixed-step run (any scheme) tracks neither its
     /// error estimate nor the energy residual (NEPCE excepted).
     pub fn apply(
         &self,
@@ -208,9 +208,10 @@ impl CouplingArgs {
         it.reuse = self.reuse.unwrap_or(it.reuse);
         let (bonds, nominal) = interface_of(spec, sc, kind);
         it.nominal = nominal;
-        // The explicit fixed-step path tracks its estimate and energy unless the run is only
-        // timed (--no-compare): then it costs what a plain master does.
-        let track = !(diagnostics_off && self.coupling == CouplingArg::Explicit && !self.adaptive);
+        // A fixed-step run tracks its estimate and energy unless it is only timed
+        // (--no-compare): then it costs what a plain master does (adaptive steps need the
+        // estimate).
+        let track = !diagnostics_off || self.adaptive;
         if track || self.nepce {
             opts.power_bonds = bonds;
         }

@@ -64,6 +64,7 @@ impl Scales {
 
     /// A positive weight for the scaled space of the iterations: the scale, or the tolerance
     /// floor (atol / rtol), or 1 when the connection is still zero and has neither.
+    #[inline]
     pub fn weight(&self, ci: usize, rtol: f64, value: f64) -> f64 {
         let w = value.abs().max(self.scale(ci)).max(self.atol[ci] / rtol);
         if w > 0.0 && w.is_finite() {

@@ -156,11 +156,15 @@ pub struct Master<S: CoSimSlave> {
     /// `fast` with nothing measured at acceptance (no energy, estimate or NEPCE): the row and
     /// the history alone.
     lean: bool,
+    /// The local error estimate is tracked ([`MasterOptions::estimate`], NEPCE or adaptive).
+    estimating: bool,
     scales: Scales,
     /// The plan's values at the start of the step (rollback), when the scheme rolls back.
     snapshot: Option<PlanSnapshot>,
-    iteration: Option<Iteration>,
-    jacobian: Option<InterfaceJacobian>,
+    /// The state of the iterated schemes, boxed: taken out of the master for each step, it
+    /// moves as a pointer (the state itself is a few hundred bytes).
+    iteration: Option<Box<Iteration>>,
+    jacobian: Option<Box<InterfaceJacobian>>,
     clock: Option<Clock>,
     energy: Energy,
     /// Per connection: the end value the inputs are interpolated through (`Source::Guess`) and
@@ -219,9 +223,9 @@ impl<S: CoSimSlave> Master<S> {
             .map(|a| Clock::new(&grid, &opts.restart_times, a, p));
         let rows = clock.as_ref().map_or(grid.n + 1, |c| c.expected_rows());
         let recorder = Recorder::new(&recorded, &plan, slaves.len(), rows);
-        let iteration = Iteration::new(&topo, &opts);
+        let iteration = Iteration::new(&topo, &opts).map(Box::new);
         let jacobian = (opts.coupling == Coupling::Jacobian)
-            .then(|| InterfaceJacobian::new(&topo, opts.algorithm));
+            .then(|| Box::new(InterfaceJacobian::new(&topo, opts.algorithm)));
         let snapshot = (!fast).then(|| plan.snapshot());
         let energy = Energy::new(&opts.power_bonds, opts.nepce);
         let calls_at_start = total_calls(&slaves);
@@ -238,6 +242,7 @@ impl<S: CoSimSlave> Master<S> {
             output_derivatives: opts.output_derivatives,
             fast,
             lean: fast && energy.is_empty() && !opts.estimate && !opts.nepce,
+            estimating: opts.estimate || opts.nepce || opts.adaptive.is_some(),
             scales,
             snapshot,
             iteration,
@@ -321,9 +326,9 @@ impl<S: CoSimSlave> Master<S> {
         };
         s.fmi_calls = calls - self.calls_at_start.0;
         s.fmi_steps = steps - self.calls_at_start.1;
-        s.estimate = match self.fast && !self.opts.estimate && !self.opts.nepce {
-            true => f64::NAN,
-            false => self.scales.relative_defect(),
+        s.estimate = match self.estimating {
+            false => f64::NAN,
+            true => self.scales.relative_defect(),
         };
         s
     }
@@ -535,7 +540,7 @@ impl<S: CoSimSlave> Master<S> {
             });
         }
         let implicit = self.opts.coupling != Coupling::Explicit;
-        if implicit && !iv.restart {
+        if implicit && !iv.restart && self.estimating {
             for ci in 0..self.topo.conns.len() {
                 let e = self.defect(ci, iv);
                 self.scales.accept(ci, 0.0, e);
@@ -543,7 +548,7 @@ impl<S: CoSimSlave> Master<S> {
         }
         // Explicit: the defect at the ends of the step (see `History::defect`), if asked for.
         let explicit = !implicit && !iv.restart;
-        if self.fast && !self.opts.estimate && !self.opts.nepce {
+        if self.fast && !self.estimating {
             let (plan, history, recorder, slaves) = (
                 &mut self.plan,
                 &mut self.history,

@@ -171,9 +171,10 @@ pub struct MasterOptions {
     /// Feed each bond's energy residual back into its effort in the next step (NEPCE-style;
     /// explicit coupling only).
     pub nepce: bool,
-    /// Track the local error estimate ([`super::Stats::estimate`]) on the explicit fixed-step
-    /// path as well (the other schemes and NEPCE always do: they need it). Off, that path costs what a
-    /// plain master's does (about 3 % of a macro step's instructions).
+    /// Track the local error estimate ([`super::Stats::estimate`]) on a fixed-step run, any
+    /// scheme (adaptive steps and NEPCE always do: they need it). Off, the explicit path costs
+    /// what a plain master's does (about 3 % of a macro step's instructions) and the iterated
+    /// ones skip the estimate of every accepted step (their connections' scales are kept).
     pub estimate: bool,
 }
 
