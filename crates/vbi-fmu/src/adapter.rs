@@ -230,6 +230,15 @@ impl Layout {
     }
 }
 
+/// `n` packed inputs of a snapshot from `pos` on, into `out` (cleared first).
+fn unpack_inputs(r: &[f64], pos: &mut usize, n: usize, out: &mut Vec<InputPoly>) -> Result<()> {
+    out.clear();
+    for _ in 0..n {
+        out.push(InputPoly::unpack(take(r, pos, InputPoly::PACKED)?)?);
+    }
+    Ok(())
+}
+
 /// The inputs of `layout` at their start values.
 fn inputs_of(layout: &Layout) -> Vec<InputPoly> {
     let start = |v: &&Variable| v.start.unwrap_or(0.0);
@@ -450,6 +459,9 @@ pub struct TableModel<G: Glue> {
     stepped: bool,
     dd_seed: Vec<f64>,
     dd_out: Vec<f64>,
+    /// Buffers a restored state's inputs and step-record inputs are unpacked into (swapped
+    /// in when the whole state is found valid: no allocation per rollback).
+    spare: (Vec<InputPoly>, Vec<InputPoly>),
 }
 
 impl<G: Glue> TableModel<G> {
@@ -476,6 +488,7 @@ impl<G: Glue> TableModel<G> {
             stepped: false,
             dd_seed: vec![0.0; n_in],
             dd_out: vec![0.0; n_out],
+            spare: (Vec::with_capacity(n_in), Vec::with_capacity(n_in)),
             layout,
             reals,
             ints,
@@ -930,10 +943,8 @@ impl<G: Glue> Model for TableModel<G> {
             true => None,
             false => Some(self.checked_params(reals, &s.ints)?),
         };
-        let inputs_at = pos;
-        for _ in 0..l.inputs.len() {
-            InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        }
+        let (mut inputs, mut last_inputs) = std::mem::take(&mut self.spare);
+        unpack_inputs(&s.reals, &mut pos, l.inputs.len(), &mut inputs)?;
         let [stepped, last_t, last_h] = take(&s.reals, &mut pos, 3)? else {
             return Err(bad("no last step"));
         };
@@ -941,10 +952,7 @@ impl<G: Glue> Model for TableModel<G> {
         if !(stepped == 0.0 || stepped == 1.0) || !last_t.is_finite() || !last_h.is_finite() {
             return Err(bad("corrupt last step"));
         }
-        let last_at = pos;
-        for _ in 0..l.inputs.len() {
-            InputPoly::unpack(take(&s.reals, &mut pos, InputPoly::PACKED)?)?;
-        }
+        unpack_inputs(&s.reals, &mut pos, l.inputs.len(), &mut last_inputs)?;
         if !t.is_finite() {
             return Err(bad("non-finite time"));
         }
@@ -960,15 +968,9 @@ impl<G: Glue> Model for TableModel<G> {
                 (self.glue, self.reals, self.ints) = (glue, reals, ints);
             }
         }
-        // Checked above: the inputs unpack (into the buffers they had: no allocation).
-        let unpack = |at: usize, out: &mut [InputPoly]| {
-            let packed = s.reals[at..].chunks_exact(InputPoly::PACKED);
-            for (o, r) in out.iter_mut().zip(packed) {
-                *o = InputPoly::unpack(r).unwrap_or(*o);
-            }
-        };
-        unpack(inputs_at, &mut self.inputs);
-        unpack(last_at, &mut self.last.inputs);
+        std::mem::swap(&mut self.inputs, &mut inputs);
+        std::mem::swap(&mut self.last.inputs, &mut last_inputs);
+        self.spare = (inputs, last_inputs);
         (self.t, self.last.t, self.last.h) = (t, last_t, last_h);
         self.stepped = stepped == 1.0;
         self.conflict = None;

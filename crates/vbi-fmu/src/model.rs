@@ -122,9 +122,9 @@ impl InputPoly {
             return Err(Error::Fmi("corrupt input in FMU state".into()));
         }
         let mut p = InputPoly::new(r[0]);
-        for (order, &d) in [1, 2].iter().zip(&r[1..3]) {
+        for (i, &d) in r[1..3].iter().enumerate() {
             if d.is_finite() {
-                p.set_derivative(*order, d)?;
+                (p.d[i], p.set) = (d, p.set | 1 << i);
             } else if !d.is_nan() {
                 return Err(Error::Fmi("corrupt input in FMU state".into()));
             }
