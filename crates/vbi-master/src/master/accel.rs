@@ -21,6 +21,8 @@
 //! step's correction ([`Accelerator::predict`]). All storage is allocated in
 //! [`Accelerator::new`].
 
+use super::modifier::Modifier;
+
 /// How the next iterate is found.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Method {
@@ -61,15 +63,8 @@ pub(super) struct Accelerator {
     idx: Vec<usize>,
     tmp: Vec<f64>,
     alpha: Vec<f64>,
-    // The predictor's correction: the first iterate of this step as predicted, the last
-    // converged step's end values minus its prediction, and that step's length.
-    x_pred: Vec<f64>,
-    corr: Vec<f64>,
-    h_corr: f64,
-    /// The correction before this step's, while this step may still be discarded.
-    corr_before: Vec<f64>,
-    h_before: f64,
-    ended: bool,
+    /// The corrected predictor of the first iterate.
+    modifier: Modifier,
 }
 
 impl Accelerator {
@@ -100,12 +95,7 @@ impl Accelerator {
             idx: vec![0; if cap > 0 { n } else { 0 }],
             tmp: z(n),
             alpha: z(n),
-            x_pred: z(n),
-            corr: z(n),
-            h_corr: 0.0,
-            corr_before: z(n),
-            h_before: 0.0,
-            ended: false,
+            modifier: Modifier::new(n),
         }
     }
 
@@ -113,7 +103,7 @@ impl Accelerator {
     pub fn begin_step(&mut self) {
         self.k = 0;
         self.step += 1;
-        self.ended = false;
+        self.modifier.begin();
     }
 
     /// The current step's attempt was discarded (a rejected adaptive step): its columns go.
@@ -127,17 +117,13 @@ impl Accelerator {
             self.len -= 1;
         }
         self.k = 0;
-        if self.ended {
-            std::mem::swap(&mut self.corr, &mut self.corr_before);
-            self.h_corr = self.h_before;
-            self.ended = false;
-        }
+        self.modifier.discard();
     }
 
     /// Forgets every column (the problem changed: a restart).
     pub fn clear(&mut self) {
         self.len = 0;
-        self.h_corr = 0.0;
+        self.modifier.clear();
     }
 
     /// Corrects the predicted first iterate `x` of a step of length `h` (extrapolation order
@@ -147,24 +133,12 @@ impl Accelerator {
     /// step instead of 1.83–1.90 on the seed, Gauss–Seidel 1.64 instead of 1.86 on the wheel and
     /// 1.49 instead of 1.82 on the RailCar.
     pub fn predict(&mut self, x: &mut [f64], h: f64, p: usize) {
-        self.x_pred.copy_from_slice(x);
-        if self.h_corr > 0.0 {
-            let f = (h / self.h_corr).powi(p as i32 + 1);
-            for (xi, c) in x.iter_mut().zip(&self.corr) {
-                *xi += f * c;
-            }
-        }
+        self.modifier.predict(x, h, p, true);
     }
 
     /// The step of length `h` converged on the end values `x`.
     pub fn end_step(&mut self, x: &[f64], h: f64) {
-        std::mem::swap(&mut self.corr, &mut self.corr_before);
-        self.h_before = self.h_corr;
-        for i in 0..self.n {
-            self.corr[i] = x[i] - self.x_pred[i];
-        }
-        self.h_corr = h;
-        self.ended = true;
+        self.modifier.end_step(|i| x[i], h);
     }
 
     /// Columns kept.

@@ -49,6 +49,7 @@
 //! shift that is zero to tolerance.
 
 use super::implicit::Attempt;
+use super::modifier::Modifier;
 use super::secant::Secant;
 use super::topology::Topology;
 use super::{Algorithm, CoSimSlave, Interval, Master, Source};
@@ -161,15 +162,10 @@ pub(super) struct InterfaceJacobian {
     valid: Option<f64>,
     /// The priors of other step lengths, kept for when the adaptive clock comes back to them.
     rungs: Rungs,
-    /// The predictor: this step's extrapolated end values, the last converged step's
-    /// correction of them (its end values H(x) − E) and length, the one before (restored when
-    /// the step that replaced it is rejected), and whether this step has replaced it.
+    /// The predictor: this step's extrapolated end values, corrected (adaptive runs) by the
+    /// last converged step's correction of them.
     e0: Vec<f64>,
-    corr: Vec<f64>,
-    corr_before: Vec<f64>,
-    h_corr: f64,
-    h_before: f64,
-    ended: bool,
+    modifier: Modifier,
 }
 
 impl InterfaceJacobian {
@@ -213,51 +209,35 @@ impl InterfaceJacobian {
             valid: None,
             rungs: Rungs::new(n),
             e0: vec![0.0; n],
-            corr: vec![0.0; n],
-            corr_before: vec![0.0; n],
-            h_corr: 0.0,
-            h_before: 0.0,
-            ended: false,
+            modifier: Modifier::new(n),
         }
     }
 
     /// A rejected step (adaptive): the predictor's correction before it comes back.
     pub fn discard(&mut self) {
-        if self.ended {
-            std::mem::swap(&mut self.corr, &mut self.corr_before);
-            self.h_corr = self.h_before;
-            self.ended = false;
-        }
+        self.modifier.discard();
     }
 
     /// A restart: the predictor's correction is forgotten.
     pub fn clear(&mut self) {
-        self.h_corr = 0.0;
+        self.modifier.clear();
     }
 
-    /// The first iterate of a step of length `h`, order `p`: the extrapolated end values `e0`
-    /// plus the last converged step's correction scaled as the predictor's error, (h/h')^(p+1)
-    /// (Hamming's modifier, as the iterative schemes' `Accelerator::predict`), into `x`.
-    fn predict(&mut self, h: f64, p: usize) {
-        self.ended = false;
-        let f = match self.h_corr > 0.0 {
-            true => (h / self.h_corr).powi(p as i32 + 1),
-            false => 0.0,
-        };
-        for k in 0..self.n {
-            self.y[k] = self.e0[k] + f * self.corr[k];
+    /// The first iterate of a step of length `h`, order `p`, into `y`: the extrapolated end
+    /// values `e0`, with `correct` plus the last converged step's correction scaled as the
+    /// predictor's error, (h/h')^(p+1) (Hamming's modifier, as the iterative schemes').
+    fn predict(&mut self, h: f64, p: usize, correct: bool) {
+        self.y.copy_from_slice(&self.e0);
+        if correct {
+            self.modifier.begin();
         }
+        self.modifier.predict(&mut self.y, h, p, correct);
     }
 
-    /// The step of length `h` converged with the end values `x + r` (= H(x)).
+    /// The step of length `h` converged with the end values `z + r` (= H(x)).
     fn end_step(&mut self, h: f64) {
-        std::mem::swap(&mut self.corr, &mut self.corr_before);
-        self.h_before = self.h_corr;
-        for k in 0..self.n {
-            self.corr[k] = self.z[k] + self.r[k] - self.e0[k];
-        }
-        self.h_corr = h;
-        self.ended = true;
+        let (z, r) = (&self.z, &self.r);
+        self.modifier.end_step(|k| z[k] + r[k], h);
     }
 
     /// Makes the prior of step length `h` the current one, if one is kept (the current one
@@ -488,10 +468,7 @@ impl<S: CoSimSlave> Master<S> {
         // seed 1.01 instead of 1.76). On a fixed grid the first sweep on the span misses the
         // tolerance either way, and the smaller first residual teaches the secant pairs less
         // (wheel, 2 ms: 1.32 evaluations per step with it, 1.25 without).
-        match self.clock.is_some() {
-            true => jac.predict(h, self.opts.extrapolation),
-            false => jac.y.copy_from_slice(&jac.e0),
-        }
+        jac.predict(h, self.opts.extrapolation, self.clock.is_some());
         for (k, &ci) in jac.unknowns.iter().enumerate() {
             self.guess[ci] = jac.y[k];
             jac.wt[k] = self.scales.weight(ci, rtol, self.guess[ci]);

@@ -87,6 +87,7 @@ mod inputs;
 mod interface;
 mod jacobian;
 pub mod mock;
+mod modifier;
 mod options;
 mod plan;
 mod recorder;
