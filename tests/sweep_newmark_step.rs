@@ -3,7 +3,7 @@
 //! converged RK45 reference (rtol 1e-10, refined peaks), for the two schemes (average
 //! acceleration, Fox–Goodwin β = 1/12) and the step halved: the default meets 0.1 %.
 
-use vbi_cosim::sweep::bench::target_plan;
+use vbi_cosim::sweep::bench::{max_rel_diff as diff, target_plan};
 use vbi_cosim::sweep::sprung::{AxleVehicle, STEPS_PER_PERIOD};
 use vbi_cosim::sweep::{run_all, Method, Model, SweepOutcome, SweepPlan};
 
@@ -21,19 +21,6 @@ fn plan(vehicle: AxleVehicle, speeds: &[f64], method: Method) -> SweepPlan {
     p.axle_vehicle = vehicle;
     p.method = method;
     p
-}
-
-/// Largest relative differences (w_max, a_max) of `a` from `b`.
-fn diff(a: &SweepOutcome, b: &SweepOutcome) -> (f64, f64) {
-    a.records
-        .iter()
-        .zip(&b.records)
-        .fold((0.0_f64, 0.0_f64), |(w, x), (r, s)| {
-            (
-                w.max((r.w_max / s.w_max - 1.0).abs()),
-                x.max((r.a_max / s.a_max - 1.0).abs()),
-            )
-        })
 }
 
 /// A Newmark run of the plan at `spp` steps per fastest period with average acceleration
