@@ -464,6 +464,26 @@ pub struct TableModel<G: Glue> {
     spare: (Vec<InputPoly>, Vec<InputPoly>),
 }
 
+/// What the glue sees: the time, the inputs and the parameters (from the model's fields, so
+/// that the glue itself can be borrowed mutably beside it).
+fn glue_view<'a>(
+    t: f64,
+    inputs: &'a [InputPoly],
+    layout: &'a Layout,
+    reals: &'a [f64],
+    ints: &'a [i32],
+) -> Ctx<'a> {
+    Ctx {
+        t,
+        inputs,
+        params: Params {
+            layout,
+            reals,
+            ints,
+        },
+    }
+}
+
 impl<G: Glue> TableModel<G> {
     /// A fresh model of `table` with its start values.
     pub fn from_table(table: Table) -> Result<Self> {
@@ -522,11 +542,7 @@ impl<G: Glue> TableModel<G> {
 
     /// What the glue sees now.
     pub fn ctx(&self) -> Ctx<'_> {
-        Ctx {
-            t: self.t,
-            inputs: &self.inputs,
-            params: self.params(),
-        }
+        glue_view(self.t, &self.inputs, &self.layout, &self.reals, &self.ints)
     }
 
     /// Parameters of a snapshot other than the current ones, each checked: (Reals, Integers).
@@ -808,15 +824,8 @@ impl<G: Glue> Model for TableModel<G> {
 
     fn do_step(&mut self, h: f64) -> Result<()> {
         self.check_conflict()?;
-        let ctx = Ctx {
-            t: self.t,
-            inputs: &self.inputs,
-            params: Params {
-                layout: &self.layout,
-                reals: &self.reals,
-                ints: &self.ints,
-            },
-        };
+        // Field by field (not `self.ctx()`): the glue is borrowed mutably beside it.
+        let ctx = glue_view(self.t, &self.inputs, &self.layout, &self.reals, &self.ints);
         self.glue.step(&ctx, h)?;
         // The step record (what the directional derivatives refer to): one copy of the inputs
         // (a memcpy: cheaper than element by element for the 32-byte polynomials).
@@ -856,15 +865,8 @@ impl<G: Glue> Model for TableModel<G> {
                 _ => return Err(not_known(vr)),
             }
         }
-        let ctx = Ctx {
-            t: self.t,
-            inputs: &self.inputs,
-            params: Params {
-                layout: &self.layout,
-                reals: &self.reals,
-                ints: &self.ints,
-            },
-        };
+        // Field by field (not `self.ctx()`): the glue is borrowed mutably beside it.
+        let ctx = glue_view(self.t, &self.inputs, &self.layout, &self.reals, &self.ints);
         let last = self.stepped.then_some(&self.last);
         (self.glue).directional_derivative(&ctx, last, &self.dd_seed, &mut self.dd_out)?;
         for (o, &vr) in dv_unknown.iter_mut().zip(unknowns) {
